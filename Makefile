@@ -1,0 +1,42 @@
+# GIANT navigation stack. Two commands for a newcomer: `make demo` and `make test`.
+SHELL := /bin/bash
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.giant-setup-stamp
+PKGS := giant_sim giant_planner giant_tracker giant_local_nav
+# Everything started from this Makefile keeps DDS traffic on the loopback interface.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+
+.PHONY: setup build test demo bench lint clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt requirements-dev.txt $(wildcard src/*/setup.py src/*/package.xml)
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet -r requirements-dev.txt
+	$(MAKE) --no-print-directory build
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(addprefix -e src/,$(PKGS))
+	@touch $(STAMP)
+
+build:
+	$(VENV)/bin/colcon --log-base log build --base-paths src --build-base build --install-base install $(COLCON_ARGS) >/dev/null 2>&1 \
+	  || (cat log/latest_build/*/stderr.log; exit 1)
+	@echo "colcon build: ok ($(PKGS))"
+
+test: setup
+	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/python -m pytest -q tests
+
+demo: setup
+	$(VENV)/bin/giant_demo --config config/demo.yaml
+
+bench: setup
+	$(VENV)/bin/giant_bench
+
+lint: setup
+	$(VENV)/bin/ruff check src tests
+
+clean:
+	rm -rf build install log $(VENV) results/demo

@@ -1,0 +1,25 @@
+# Robot, sensor, noise and episode constants shared by every GIANT package and node.
+# This file is the single source of truth: the cores load it as their defaults and the
+# bringup passes it to every node as a ROS parameter file (nested keys become robot.radius, ...).
+/**:
+  ros__parameters:
+    robot:
+      radius: 0.2          # m, disc robot (paper)
+      v_min: 0.0           # m/s, no reverse (paper)
+      v_max: 1.0           # m/s
+      w_max: 1.0           # rad/s, |w| <= w_max
+      dt: 0.1              # s, control period
+    lidar:
+      beams: 120           # 360 degrees, 120 beams (paper)
+      fov_deg: 360.0
+      range_max: 3.5       # m
+      range_min: 0.0       # m
+      frames: 3            # the policy sees the last three scans
+    noise:                 # evaluation noise of the paper, applied to what robots observe
+      lidar_sigma_frac: 0.035   # Gaussian, sigma = 3.5 % of the true range
+      position_m: 0.1           # uniform in [-0.1, 0.1] m per axis
+      velocity_mps: 0.1         # uniform in [-0.1, 0.1] m/s (and rad/s for w)
+    episode:
+      goal_tolerance: 0.2  # m, centre within 0.2 m of the goal
+      max_time_s: 120.0    # success only within 120 s
+      path_horizon: 5      # running target = nearest path index + H

@@ -1,0 +1,1 @@
+"""GIANT learned local navigation policy (ONNX), training, baselines and evaluation."""

@@ -1,0 +1,1 @@
+"""Global A* planner on nav_msgs/OccupancyGrid for GIANT."""

@@ -1,0 +1,1 @@
+"""Multi-robot differential-drive simulator (pymunk contacts, vectorised LiDAR) for GIANT."""

@@ -1,0 +1,1 @@
+"""LiDAR dynamic-cluster detection and tracking for GIANT."""
