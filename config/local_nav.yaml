@@ -1,0 +1,19 @@
+# local_nav_node (giant_local_nav): the learned GIANT local policy.
+# This one file is both the node's --params-file and the defaults of the package's cores
+# (giant_local_nav.params), so training, evaluation and the node read the same values.
+# Robot limits, the LiDAR geometry the model sees and the running-target horizon H are NOT
+# repeated here: they come from robot.yaml (robot.*, lidar.*, episode.path_horizon).
+local_nav_node:
+  ros__parameters:
+    variant: giant            # giant | no_gp | no_gnn (the paper's full model and its ablations)
+    model: ""                 # ONNX file; "" = the shipped share/giant_local_nav/models/<variant>
+    # robot_namespaces (string array, default empty) and num_robots select the robots served;
+    # see README. An empty list cannot be written here: ROS parameter files cannot type [].
+    num_robots: 0
+    neighbour_source: tracked_clusters   # tracked_clusters (the tracker's topic) | none
+    stale_timeout_s: 0.5      # scan/odom older than this -> zero Twist
+    batch_window_s: 0.01      # pending scans of several robots are batched for this long at most
+    onnx_threads: 1           # onnxruntime intra-op threads (one core per policy process)
+    observation:
+      goal_distance_clip: 10.0  # m; farther goals/targets read as this far (direction kept)
+      max_neighbours: 16        # graph nodes kept (nearest first); padded with a mask

@@ -1,0 +1,18 @@
+# sim_node parameters (also the simulator core's defaults: giant_sim.params.sim_params()).
+sim_node:
+  ros__parameters:
+    scenario: circle_eval       # a name from config/scenarios/ or a path to a scenario YAML
+    agents: 0                   # robot count; 0 keeps the scenario's own count
+    seed: 0                     # layout and noise seed (episodes are reproducible)
+    scale: 1.0                  # multiplies the scenario size
+    noise: true                 # the paper's observation noise on scan and odom
+    substeps: 4                 # physics substeps per 0.1 s control step
+    clock_mode: realtime        # realtime | lockstep
+    real_time_factor: 1.0       # realtime mode: sim seconds per wall second
+    lockstep_timeout_s: 1.0     # lockstep: wall seconds to wait for missing cmd_vel
+    cmd_timeout_s: 0.5          # watchdog: sim seconds without cmd_vel -> that robot stops
+    map_resolution: 0.05        # m per cell of the published /map
+    no_return: inf              # LaserScan value for beams without a return: inf (REP 117) | max
+    publish_ground_truth: true  # /<ns>/ground_truth (noise-free), for evaluation only
+    exit_when_done: false       # shut down once every robot has arrived or collided
+    warn_throttle_s: 2.0        # minimum seconds between repeated warnings of one kind

@@ -1,0 +1,100 @@
+"""The local navigation parameters: ``config/local_nav.yaml`` plus the shared robot constants.
+
+``local_nav.yaml`` is the node's ROS parameter file and, read here, the defaults of the cores
+(observation builder, policy, benchmark, training), so a value lives in exactly one place.
+Robot limits, LiDAR geometry and the horizon H are taken from ``robot.yaml`` through
+``giant_sim.params.shared_params`` instead of being repeated.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from giant_sim.params import ConfigError, config_dir, ros_parameters
+
+NODE_NAME = "local_nav_node"
+
+VARIANTS = ("giant", "no_gp", "no_gnn")
+"""Model variants: the full model and the paper's two ablations (no global path, no GNN)."""
+
+NEIGHBOUR_SOURCES = ("tracked_clusters", "none")
+
+
+@dataclass(frozen=True)
+class LocalNavParams:
+    """Everything in ``config/local_nav.yaml`` (``local_nav_node.ros__parameters``)."""
+
+    variant: str
+    model: str
+    num_robots: int
+    neighbour_source: str
+    stale_timeout_s: float
+    batch_window_s: float
+    onnx_threads: int
+    goal_distance_clip: float
+    max_neighbours: int
+
+    def __post_init__(self) -> None:
+        check_variant(self.variant)
+        if self.neighbour_source not in NEIGHBOUR_SOURCES:
+            raise ConfigError(f"neighbour_source must be one of {NEIGHBOUR_SOURCES}, "
+                              f"got {self.neighbour_source!r}")
+        if self.stale_timeout_s <= 0.0:
+            raise ConfigError(f"stale_timeout_s must be > 0, got {self.stale_timeout_s}")
+        if self.batch_window_s < 0.0:
+            raise ConfigError(f"batch_window_s must be >= 0, got {self.batch_window_s}")
+        if self.onnx_threads < 1:
+            raise ConfigError(f"onnx_threads must be >= 1, got {self.onnx_threads}")
+        if self.goal_distance_clip <= 0.0:
+            raise ConfigError("observation.goal_distance_clip must be > 0, got "
+                              f"{self.goal_distance_clip}")
+        if self.max_neighbours < 1:
+            raise ConfigError(f"observation.max_neighbours must be >= 1, got {self.max_neighbours}")
+
+
+def check_variant(variant: str) -> str:
+    """Return ``variant`` or raise naming the accepted values."""
+    if variant not in VARIANTS:
+        raise ConfigError(f"variant must be one of {VARIANTS}, got {variant!r}")
+    return variant
+
+
+def default_path() -> Path:
+    """``local_nav.yaml`` in the workspace's config directory (``$GIANT_CONFIG_DIR`` first)."""
+    return config_dir() / "local_nav.yaml"
+
+
+def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNavParams:
+    """Build the parameters from a ``ros__parameters`` mapping (nested or ROS-dotted keys)."""
+    flat: dict[str, Any] = {}
+    for key, value in block.items():
+        if isinstance(value, dict):
+            flat.update({f"{key}.{k}": v for k, v in value.items()})
+        else:
+            flat[key] = value
+    names = {
+        "variant": str, "model": str, "num_robots": int, "neighbour_source": str,
+        "stale_timeout_s": float, "batch_window_s": float, "onnx_threads": int,
+        "observation.goal_distance_clip": float, "observation.max_neighbours": int,
+    }
+    kwargs: dict[str, Any] = {}
+    for name, typ in names.items():
+        if name not in flat:
+            raise ConfigError(f"{source}: missing parameter '{name}'")
+        try:
+            kwargs[name.split(".")[-1]] = typ(flat[name])
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"{source}: parameter '{name}' must be {typ.__name__}, "
+                              f"got {flat[name]!r}") from e
+    return LocalNavParams(**kwargs)
+
+
+@lru_cache(maxsize=8)
+def local_nav_params(path: str | os.PathLike | None = None) -> LocalNavParams:
+    """Load (cached) ``config/local_nav.yaml`` or the given file."""
+    p = Path(path) if path else default_path()
+    return from_block(ros_parameters(p, NODE_NAME), str(p))

@@ -1,0 +1,143 @@
+"""Inflate obstacles by the robot radius plus a margin, and the optional cost gradient.
+
+After inflation the robot is a point: a cell is *blocked* when its centre is closer than
+``inflation_radius`` (robot radius + safety margin) to an obstacle cell, so a path through free
+cells keeps the body at least the margin away from every obstacle. The distance comes from one
+Euclidean distance transform (scipy, C), computed once per map and cached with the result.
+
+Distances are measured from cell centre to the *edge* of the nearest obstacle cell, taken as
+the centre-to-centre distance minus half a cell. That is exact for walls along the grid axes and
+overestimates the clearance to a diagonal corner by at most (sqrt(2) - 1)/2 = 0.21 cell (1 cm at
+0.05 m); the simulator's rasteriser marks every cell a wall touches, which is conservative by
+more than that.
+
+The outside of the map is treated like unknown cells: with ``outside_is_obstacle`` (the default
+unknown policy) the grid is padded with obstacles before the transform, so plans also keep clear
+of the map's edge, where nothing is known.
+
+The optional gradient makes free cells near the inflated zone more expensive, so that shortest
+paths prefer the middle of passages: a cell at clearance ``c`` beyond the inflation radius costs
+``1 + weight * max(0, 1 - c / scaling_distance)``, quantised to 1/16 because the compiled search
+works on integer costs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+from .grid import GridSpec
+
+#: cost units per unit cost when the gradient is on (integer search: 1/16 resolution)
+GRADIENT_BASE = 16
+
+
+@dataclass(frozen=True)
+class InflatedGrid:
+    """The planning grid of one map: what is blocked, what each free cell costs to enter."""
+
+    spec: GridSpec
+    obstacles: np.ndarray        # (H, W) bool: obstacle cells before inflation
+    clearance: np.ndarray        # (H, W) float, m: centre to nearest obstacle edge (inf if none)
+    blocked: np.ndarray          # (H, W) bool: obstacle or closer than inflation_radius
+    cost: np.ndarray             # (H, W) int16: 0 blocked, else base_cost .. base_cost*(1+w)
+    base_cost: int               # cost of a free cell away from obstacles (1, or 16 with gradient)
+    inflation_radius: float      # m
+    column_prefix: np.ndarray    # (H+1, W) int32: blocked cells below each row, per column
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.blocked.shape
+
+    def blocked_reason(self, row: int, col: int) -> str:
+        """Why cell (row, col) cannot be entered, for error messages."""
+        if self.obstacles[row, col]:
+            return "is an obstacle (or unknown, treated as an obstacle)"
+        return (f"is inside the inflated zone: clearance {self.clearance[row, col]:.3f} m < "
+                f"inflation radius {self.inflation_radius:.3f} m")
+
+
+def inflate(spec: GridSpec, obstacles: np.ndarray, inflation_radius: float, *,
+            outside_is_obstacle: bool = True, cost_scaling_distance: float = 0.0,
+            cost_weight: float = 0.0) -> InflatedGrid:
+    """Inflate ``obstacles`` (H, W) bool of a grid ``spec``; see the module docstring."""
+    obstacles = np.asarray(obstacles, dtype=bool)
+    if obstacles.shape != spec.shape:
+        raise ValueError(f"obstacle mask has shape {obstacles.shape}, grid is {spec.shape}")
+    if inflation_radius < 0 or cost_scaling_distance < 0 or cost_weight < 0:
+        raise ValueError("inflation_radius, cost_scaling_distance and cost_weight must be >= 0")
+    res = spec.resolution
+    reach = inflation_radius + cost_scaling_distance
+    pad = int(math.ceil(reach / res)) + 2 if outside_is_obstacle else 0
+    padded = np.pad(obstacles, pad, constant_values=True) if pad else obstacles
+    if padded.any():
+        centre_dist = distance_transform_edt(~padded)
+        if pad:
+            centre_dist = centre_dist[pad:-pad, pad:-pad]
+        clearance = np.where(obstacles, 0.0, (centre_dist - 0.5) * res)
+    else:
+        clearance = np.full(spec.shape, np.inf)
+    blocked = obstacles | (clearance < inflation_radius)
+
+    if cost_scaling_distance > 0.0 and cost_weight > 0.0:
+        base = GRADIENT_BASE
+        beyond = np.maximum(clearance - inflation_radius, 0.0)
+        decay = np.clip(1.0 - beyond / cost_scaling_distance, 0.0, 1.0)
+        cost = np.rint(base * (1.0 + cost_weight * decay))
+    else:
+        base = 1
+        cost = np.ones(spec.shape)
+    cost = np.where(blocked, 0, cost).astype(np.int16)
+
+    prefix = np.zeros((spec.height + 1, spec.width), dtype=np.int32)
+    np.cumsum(blocked, axis=0, out=prefix[1:])
+    return InflatedGrid(spec, obstacles, clearance, blocked, cost, base, inflation_radius, prefix)
+
+
+def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether each straight segment ``a[i] -> b[i]`` (grid units, (u, v)) avoids blocked cells.
+
+    Exact, not sampled: for every grid column a segment crosses, the range of rows it spans in
+    that column is computed and checked with the per-column prefix sums of blocked cells (one
+    vectorised pass for all segments). Cells touched only at a boundary count as crossed, which
+    is conservative and matches the search's "no corner cutting" rule: a diagonal step between
+    two free cells that share a corner with a blocked cell is reported as not clear. Segments
+    leaving the grid are not clear.
+    """
+    a = np.broadcast_to(np.asarray(a, dtype=float), np.shape(b))
+    b = np.asarray(b, dtype=float)
+    m = len(b)
+    if m == 0:
+        return np.zeros(0, dtype=bool)
+    H, W = grid.shape
+    swap = b[:, 0] < a[:, 0]
+    ul = np.where(swap, b[:, 0], a[:, 0])
+    vl = np.where(swap, b[:, 1], a[:, 1])
+    ur = np.where(swap, a[:, 0], b[:, 0])
+    vr = np.where(swap, a[:, 1], b[:, 1])
+    c_lo = np.floor(ul).astype(np.int64)
+    c_hi = np.floor(ur).astype(np.int64)
+    n = c_hi - c_lo + 1
+    seg = np.repeat(np.arange(m), n)
+    start = np.cumsum(n) - n
+    col = c_lo[seg] + (np.arange(seg.size) - start[seg])
+
+    du = ur - ul
+    vertical = du == 0.0
+    slope = np.where(vertical, 0.0, (vr - vl) / np.where(vertical, 1.0, du))
+    ua = np.maximum(ul[seg], col)
+    ub = np.minimum(ur[seg], col + 1)
+    va = vl[seg] + (ua - ul[seg]) * slope[seg]
+    vb = np.where(vertical[seg], vr[seg], vl[seg] + (ub - ul[seg]) * slope[seg])
+    r_lo = np.floor(np.minimum(va, vb)).astype(np.int64)
+    r_hi = np.floor(np.maximum(va, vb)).astype(np.int64)
+
+    outside = (col < 0) | (col >= W) | (r_lo < 0) | (r_hi >= H)
+    colc = np.clip(col, 0, W - 1)
+    hits = (grid.column_prefix[np.clip(r_hi, -1, H - 1) + 1, colc]
+            - grid.column_prefix[np.clip(r_lo, 0, H), colc])
+    bad = outside | (hits > 0)
+    return np.bincount(seg, weights=bad, minlength=m) == 0

@@ -1,0 +1,138 @@
+"""Many worlds stepped together in numpy, for training and for throughput.
+
+Stepping 64 pymunk spaces one after another costs Python overhead per robot and substep;
+training needs tens of thousands of robot-steps per second, so this module runs the same
+model as ``World`` on padded arrays (W worlds x N robots). It shares ``World``'s kinematics
+(``kinematics.integrate``) and LiDAR (``lidar.scan``) code and replaces pymunk's contact
+detection with the equivalent closed-form tests (disc-disc, disc-segment distances), so
+scans and motion match ``World`` to floating-point rounding until the first contact and the
+events match exactly (tests/test_sim_batch.py checks this).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import lidar
+from .kinematics import clamp_commands, integrate, world_velocity
+from .noise import NoiseModel
+from .params import SharedParams, shared_params, sim_params
+from .scenarios import Scenario
+from .world import ACTIVE, ARRIVED, COLLIDED
+
+FAR = 1e6  # padded robots live far away and are masked out everywhere
+
+
+def _pad(arrays: list[np.ndarray], width: int, fill: float) -> tuple[np.ndarray, np.ndarray]:
+    """Stack (k_i, width) arrays into (len, max k, width) plus a validity mask."""
+    k = max([len(a) for a in arrays] + [1])
+    out = np.full((len(arrays), k, width), fill)
+    mask = np.zeros((len(arrays), k), dtype=bool)
+    for i, a in enumerate(arrays):
+        out[i, :len(a)] = a
+        mask[i, :len(a)] = True
+    return out, mask
+
+
+class BatchWorld:
+    """W independent worlds with up to N robots each, stepped in lockstep."""
+
+    def __init__(self, scenarios: list[Scenario], *, seed: int = 0, noise: bool = False,
+                 params: SharedParams | None = None, substeps: int | None = None):
+        self.params = params or shared_params()
+        self.dt = self.params.robot.dt
+        self.substeps = int(substeps or sim_params().substeps)
+        self.noise = NoiseModel(self.params.noise, np.random.default_rng(seed), enabled=noise)
+        self.load(scenarios)
+
+    def load(self, scenarios: list[Scenario]) -> None:
+        """(Re)start every world from the given scenarios."""
+        self.scenarios = list(scenarios)
+        self.W = len(scenarios)
+        self.poses, self.exists = _pad([s.starts for s in scenarios], 3, FAR)
+        self.goals, _ = _pad([s.goals for s in scenarios], 2, FAR)
+        self.poses[~self.exists] = FAR
+        self.N = self.poses.shape[1]
+        self.segments, self.seg_mask = _pad([s.geometry.segments for s in scenarios], 4, FAR)
+        self.obstacles, self.obs_mask = _pad([s.geometry.discs for s in scenarios], 3, 1.0)
+        self.obstacles[~self.obs_mask] = [FAR, FAR, 1.0]
+        self.radius = np.where(self.exists, self.params.robot.radius, 0.0)
+        self.status = np.where(self.exists, ACTIVE, ARRIVED).astype(np.int8)
+        self.event_time = np.full((self.W, self.N), np.nan)
+        self.velocities = np.zeros((self.W, self.N, 2))
+        self.steps = np.zeros(self.W, dtype=np.int64)
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.steps * self.dt
+
+    @property
+    def active(self) -> np.ndarray:
+        return (self.status == ACTIVE) & self.exists
+
+    @property
+    def world_velocities(self) -> np.ndarray:
+        return world_velocity(self.poses, self.velocities[..., 0])
+
+    def _contacts(self, active: np.ndarray) -> np.ndarray:
+        """(W, N) robots that touch anything, among the active ones."""
+        p = self.poses[..., :2]
+        r = self.radius
+        d = np.linalg.norm(p[:, :, None] - p[:, None, :], axis=-1)
+        touch = (d < r[:, :, None] + r[:, None, :]) & self.exists[:, None, :]
+        touch[:, np.arange(self.N), np.arange(self.N)] = False
+        hit = np.any(touch, axis=2)
+        if self.obstacles.shape[1]:
+            do = np.linalg.norm(p[:, :, None] - self.obstacles[:, None, :, :2], axis=-1)
+            hit |= np.any((do < r[..., None] + self.obstacles[:, None, :, 2])
+                          & self.obs_mask[:, None, :], axis=2)
+        if self.segments.shape[1]:
+            a = self.segments[:, None, :, :2]
+            e = self.segments[:, None, :, 2:] - a
+            ap = p[:, :, None, :] - a
+            ee = np.sum(e * e, axis=-1)
+            t = np.clip(np.sum(ap * e, axis=-1) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+            ds = np.linalg.norm(ap - t[..., None] * e, axis=-1)
+            hit |= np.any((ds < r[..., None]) & self.seg_mask[:, None, :], axis=2)
+        return hit & active
+
+    def step(self, cmds: np.ndarray) -> None:
+        """Advance every world by one control period with commands (W, N, 2)."""
+        c = np.nan_to_num(np.asarray(cmds, dtype=float).reshape(self.W, self.N, 2),
+                          nan=0.0, posinf=0.0, neginf=0.0)
+        c = clamp_commands(c, self.params.robot)
+        active = self.active
+        c[~active] = 0.0
+        h = self.dt / self.substeps
+        tol = self.params.episode.goal_tolerance
+        t0 = self.time
+        for s in range(self.substeps):
+            new = integrate(self.poses, c[..., 0], c[..., 1], h)
+            self.poses = np.where(active[..., None], new, self.poses)
+            t = (t0 + (s + 1) * h)[:, None]
+            hit = self._contacts(active)
+            self.status[hit] = COLLIDED
+            self.event_time = np.where(hit, t, self.event_time)
+            near = np.linalg.norm(self.poses[..., :2] - self.goals, axis=-1) <= tol
+            arrived = active & ~hit & near
+            self.status[arrived] = ARRIVED
+            self.event_time = np.where(arrived, t, self.event_time)
+            active = self.active
+            c[~active] = 0.0
+        self.velocities = c
+        self.steps += 1
+
+    def scan(self) -> np.ndarray:
+        """True ranges (W, N, beams) for every robot (padded robots read max range)."""
+        discs = np.concatenate([np.concatenate([self.poses[..., :2], self.radius[..., None]],
+                                               axis=-1), self.obstacles], axis=1)
+        mask = np.concatenate([self.exists, self.obs_mask], axis=1)
+        self_index = np.broadcast_to(np.arange(self.N), (self.W, self.N))
+        out = lidar.scan(self.poses, self.params.lidar, discs=discs, disc_mask=mask,
+                         self_index=self_index, segments=self.segments, seg_mask=self.seg_mask)
+        out[~self.exists] = self.params.lidar.range_max
+        return out
+
+    def observe_scans(self) -> np.ndarray:
+        """Scans with the paper's LiDAR noise (when enabled)."""
+        return self.noise.lidar(self.scan(), self.params.lidar.range_max)

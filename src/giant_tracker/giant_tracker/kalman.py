@@ -1,0 +1,128 @@
+"""Constant-velocity rigid-body model with linear and angular velocity, as a batched EKF.
+
+State per track: ``x, y, vx, vy, omega`` in the world frame. Over a step the velocity vector
+turns by ``omega * dt`` (the coordinated-turn model), so a differential-drive robot, whose
+velocity always points along its heading, has ``omega`` equal to its yaw rate -- the
+angular velocity of the rigid body that a LiDAR cannot observe directly on a disc. With
+``omega = 0`` the model is the plain constant-velocity model, and it stays well defined at
+zero speed (where omega is simply unobservable and keeps its prior).
+
+Every function works on a stack of T tracks at once ((T, 5) states, (T, 5, 5)
+covariances) so that a scan costs a handful of numpy calls however many tracks exist.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .params import KalmanParams
+
+NX = 5
+H = np.zeros((2, NX))
+H[0, 0] = H[1, 1] = 1.0
+
+
+def _turn_terms(w: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
+    """sin(w dt)/w, (1 - cos(w dt))/w and their derivatives by w; series near w = 0."""
+    a = w * dt
+    small = np.abs(a) < 1e-4
+    ws = np.where(small, 1.0, w)
+    s, c = np.sin(a), np.cos(a)
+    f = np.where(small, dt - w * w * dt ** 3 / 6.0, s / ws)
+    g = np.where(small, w * dt * dt / 2.0, (1.0 - c) / ws)
+    df = np.where(small, -w * dt ** 3 / 3.0, (dt * c * ws - s) / (ws * ws))
+    dg = np.where(small, dt * dt / 2.0 - w * w * dt ** 4 / 8.0, (dt * s * ws - (1.0 - c)) / (ws * ws))
+    return s, c, f, g, df, dg
+
+
+def transition(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Predicted states (T, 5) and Jacobians (T, 5, 5) after ``dt`` seconds."""
+    px, py, vx, vy, w = x.T
+    s, c, f, g, df, dg = _turn_terms(w, dt)
+    out = np.empty_like(x)
+    out[:, 0] = px + f * vx - g * vy
+    out[:, 1] = py + g * vx + f * vy
+    out[:, 2] = c * vx - s * vy
+    out[:, 3] = s * vx + c * vy
+    out[:, 4] = w
+    F = np.zeros((len(x), NX, NX))
+    F[:, 0, 0] = F[:, 1, 1] = F[:, 4, 4] = 1.0
+    F[:, 0, 2], F[:, 0, 3], F[:, 0, 4] = f, -g, df * vx - dg * vy
+    F[:, 1, 2], F[:, 1, 3], F[:, 1, 4] = g, f, dg * vx + df * vy
+    F[:, 2, 2], F[:, 2, 3], F[:, 2, 4] = c, -s, dt * (-s * vx - c * vy)
+    F[:, 3, 2], F[:, 3, 3], F[:, 3, 4] = s, c, dt * (c * vx - s * vy)
+    return out, F
+
+
+def process_noise(dt: float, p: KalmanParams) -> np.ndarray:
+    """Q (5, 5): white-noise acceleration on each axis, white-noise angular acceleration."""
+    qa = p.accel_sigma ** 2
+    Q = np.zeros((NX, NX))
+    for i in (0, 1):
+        Q[i, i] = qa * dt ** 3 / 3.0
+        Q[i, i + 2] = Q[i + 2, i] = qa * dt ** 2 / 2.0
+        Q[i + 2, i + 2] = qa * dt
+    Q[4, 4] = p.omega_accel_sigma ** 2 * dt
+    return Q
+
+
+def predict(x: np.ndarray, P: np.ndarray, dt: float, p: KalmanParams
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Propagate states and covariances by ``dt`` (turn rate clipped to +-omega_max)."""
+    if len(x) == 0 or dt <= 0.0:
+        return x, P
+    xp, F = transition(x, dt)
+    xp[:, 4] = np.clip(xp[:, 4], -p.omega_max, p.omega_max)
+    Pp = F @ P @ F.transpose(0, 2, 1) + process_noise(dt, p)
+    return xp, Pp
+
+
+def inv2(S: np.ndarray) -> np.ndarray:
+    """Inverse of a stack of 2x2 matrices (..., 2, 2), closed form."""
+    a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
+    det = a * d - b * c
+    out = np.empty_like(S)
+    out[..., 0, 0], out[..., 0, 1] = d / det, -b / det
+    out[..., 1, 0], out[..., 1, 1] = -c / det, a / det
+    return out
+
+
+def mahalanobis2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """Squared Mahalanobis distances (T, M) of measurements z (M, 2) with covariances
+    R (M, 2, 2) from the predicted positions of T tracks."""
+    nu = z[None, :, :] - x[:, None, :2]
+    S = P[:, None, :2, :2] + R[None, :, :, :]
+    Si = inv2(S)
+    return np.einsum("tmi,tmij,tmj->tm", nu, Si, nu)
+
+
+def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Kalman update of K tracks with one position measurement each (Joseph form)."""
+    if len(x) == 0:
+        return x, P
+    S = P[:, :2, :2] + R
+    K = P[:, :, :2] @ inv2(S)
+    xn = x + np.einsum("kij,kj->ki", K, z - x[:, :2])
+    IKH = np.eye(NX)[None] - K @ H[None]
+    Pn = IKH @ P @ IKH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+    return xn, 0.5 * (Pn + Pn.transpose(0, 2, 1))
+
+
+def initial(z: np.ndarray, R: np.ndarray, p: KalmanParams, velocity: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """States and covariances of new tracks at positions z (K, 2) with covariances R.
+
+    ``velocity`` (K, 2), when known (e.g. from two scans), seeds the velocity; otherwise it
+    starts at zero with the prior ``init_vel_sigma``.
+    """
+    k = len(z)
+    x = np.zeros((k, NX))
+    x[:, :2] = z
+    if velocity is not None:
+        x[:, 2:4] = velocity
+    P = np.zeros((k, NX, NX))
+    P[:, :2, :2] = R
+    P[:, 2, 2] = P[:, 3, 3] = p.init_vel_sigma ** 2
+    P[:, 4, 4] = max(p.init_omega_sigma, 1e-6) ** 2
+    return x, P
