@@ -10,6 +10,7 @@ sim_node:
     clock_mode: realtime        # realtime | lockstep
     real_time_factor: 1.0       # realtime mode: sim seconds per wall second
     lockstep_timeout_s: 1.0     # lockstep: wall seconds to wait for missing cmd_vel
+    lockstep_republish_s: 0.2   # lockstep: re-send the current step's messages this often while waiting
     cmd_timeout_s: 0.5          # watchdog: sim seconds without cmd_vel -> that robot stops
     map_resolution: 0.05        # m per cell of the published /map
     no_return: inf              # LaserScan value for beams without a return: inf (REP 117) | max

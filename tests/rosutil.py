@@ -63,13 +63,28 @@ def spin_until(node, condition: Callable[[], bool], timeout: float = 20.0,
 
     Returns the final value of the condition; stops early if ``proc`` has exited.
     """
-    import rclpy
-
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if condition():
             return True
         if proc is not None and proc.poll() is not None:
             break
-        rclpy.spin_once(node, timeout_sec=0.05)
+        spin_once(node, 0.05)
     return condition()
+
+
+_EXECUTORS: dict[int, object] = {}
+
+
+def spin_once(node, timeout_sec: float = 0.05) -> None:
+    """``rclpy.spin_once`` that also works for nodes created in a non-default context."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    ex = _EXECUTORS.get(id(node))
+    if ex is None or getattr(ex, "_giant_node", None) is not node:
+        ex = SingleThreadedExecutor(context=node.context)
+        ex.add_node(node)
+        ex._giant_node = node
+        _EXECUTORS[id(node)] = ex
+    rclpy.spin_once(node, executor=ex, timeout_sec=timeout_sec)

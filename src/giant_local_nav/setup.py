@@ -23,7 +23,9 @@ setup(
     zip_safe=False,
     maintainer="GIANT developers",
     maintainer_email="dev@giant-nav.example",
-    description="GIANT learned local navigation policy (ONNX), training, baselines and evaluation.",
+    description=(
+        "GIANT learned local navigation policy (ONNX), training, baselines and evaluation."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

@@ -21,7 +21,9 @@ setup(
     zip_safe=False,
     maintainer="GIANT developers",
     maintainer_email="dev@giant-nav.example",
-    description="Multi-robot differential-drive simulator (pymunk contacts, vectorised LiDAR) for GIANT.",
+    description=(
+        "Multi-robot differential-drive simulator (pymunk contacts, vectorised LiDAR) for GIANT."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

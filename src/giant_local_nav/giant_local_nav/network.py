@@ -8,9 +8,10 @@ Architecture (paper, Fig. 4, with the public code's sizes where it states them):
   ReLU - MaxPool(2) - Linear(-> 128) - ReLU. Circular padding because beam 0 and beam 119
   are neighbours on a 360-degree ring;
 * neighbour attentive GNN encoder -- a per-node MLP (5 -> 64 -> 64), one masked
-  self-attention layer over the neighbour nodes (node attention), then global attentive
-  mean pooling (softmax gate over the real nodes, weighted mean). Padding nodes get zero
-  weight everywhere, so the output is independent of the padding and zero without nodes;
+  attention message-passing step between the neighbour nodes (node attention), then global
+  attentive mean pooling (softmax gate over the real nodes, weighted mean). Padding nodes
+  get zero weight everywhere, so the output is independent of the padding and zero
+  without nodes;
 * the encodings, o_g, o_v and o_gp go through a 256-256 fully connected trunk;
 * actor: mean v = sigmoid, w = tanh (v in (0, 1), w in (-1, 1)) and a learned,
   state-independent log standard deviation (a Gaussian policy); critic: the identical
@@ -53,6 +54,7 @@ class NetConfig:
     conv_channels: int = 32
     lidar_features: int = 128
     node_hidden: int = 64
+    attention_dim: int = 16
     trunk: int = 256
     log_std_init: float = -1.0
 
@@ -82,25 +84,32 @@ class LidarEncoder(nn.Module):
 
 
 class NeighbourEncoder(nn.Module):
-    """Attentive GNN over the neighbour graph: nodes (B, K, 5), mask (B, K) -> (B, hidden)."""
+    """Attentive GNN over the neighbour graph: nodes (B, K, 5), mask (B, K) -> (B, hidden).
+
+    One message-passing step on the fully connected neighbour graph: each node attends to
+    the real nodes with scaled dot-product attention on small (``attention_dim``) keys and
+    adds the attention-weighted neighbour features (residual). Then global attentive mean
+    pooling: a learned gate, softmax over the real nodes, weighted mean. Keys and queries
+    are narrow and values are the node features themselves because the node count K
+    multiplies everything here (16 neighbours x 40 robots per call at run time).
+    """
 
     def __init__(self, cfg: NetConfig) -> None:
         super().__init__()
         h = cfg.node_hidden
         self.node = nn.Sequential(nn.Linear(NODE_FEATURES, h), nn.ReLU(), nn.Linear(h, h),
                                   nn.ReLU())
-        self.qkv = nn.Linear(h, 3 * h)
-        self.out = nn.Linear(h, h)
+        self.qk = nn.Linear(h, 2 * cfg.attention_dim)
         self.gate = nn.Linear(h, 1)
-        self.scale = 1.0 / math.sqrt(h)
+        self.scale = 1.0 / math.sqrt(cfg.attention_dim)
 
     def forward(self, nodes: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         h = self.node(nodes)                                        # (B, K, H)
-        q, k, v = torch.chunk(self.qkv(h), 3, dim=-1)
+        q, k = torch.chunk(self.qk(h), 2, dim=-1)
         real = mask > 0.5                                           # (B, K)
         scores = torch.matmul(q, k.transpose(1, 2)) * self.scale    # (B, K, K)
         scores = scores.masked_fill(~real[:, None, :], _NEG)
-        h = h + torch.relu(self.out(torch.matmul(torch.softmax(scores, dim=-1), v)))
+        h = h + torch.matmul(torch.softmax(scores, dim=-1), h)      # node attention message
         gate = self.gate(h).squeeze(-1).masked_fill(~real, _NEG)    # (B, K)
         weight = torch.softmax(gate, dim=-1) * real.to(h.dtype)
         weight = weight / weight.sum(dim=-1, keepdim=True).clamp_min(1e-12)

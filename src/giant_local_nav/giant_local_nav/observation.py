@@ -236,10 +236,14 @@ class ScanResampler:
         return self._a0 + self._inc * np.arange(self.cfg.beams)
 
     def _plan(self, n: int, angle_min: float, increment: float) -> _ResamplePlan:
-        key = (n, round(angle_min, 12), round(increment, 14))
+        key = (n, angle_min, increment)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
+        if not math.isfinite(angle_min):
+            raise ValueError(f"angle_min must be finite, got {angle_min}")
+        if not math.isfinite(increment) or increment == 0.0:
+            raise ValueError(f"angle_increment must be finite and non-zero, got {increment}")
         beams = self.cfg.beams
         angles = angle_min + increment * np.arange(n)
         if self._full:
@@ -277,20 +281,16 @@ class ScanResampler:
         r = np.asarray(ranges, dtype=np.float32)
         if r.ndim < 1 or r.shape[-1] == 0:
             raise ValueError("ranges: a scan needs at least one beam")
-        if not math.isfinite(angle_min):
-            raise ValueError(f"angle_min must be finite, got {angle_min}")
-        if not math.isfinite(angle_increment) or angle_increment == 0.0:
-            raise ValueError(f"angle_increment must be finite and non-zero, got {angle_increment}")
         if not (math.isfinite(range_max) and range_max > 0.0):
             raise ValueError(f"range_max must be finite and > 0, got {range_max}")
         if not (math.isfinite(range_min) and 0.0 <= range_min < range_max):
             raise ValueError(f"range_min must be in [0, range_max), got {range_min}")
-        no_return = np.float32(self.cfg.range_max)
-        with np.errstate(invalid="ignore"):
-            invalid = np.isnan(r) | (r > range_max) | (r < range_min)
-        clean = np.where(invalid, no_return, r)
-        clean = np.where(r == -np.inf, np.float32(0.0), clean)
         plan = self._plan(r.shape[-1], float(angle_min), float(angle_increment))
+        no_return = np.float32(self.cfg.range_max)
+        good = (r >= range_min) & (r <= range_max)      # False for NaN and +-inf
+        clean = np.where(good, r, no_return)
+        if not good.all():
+            clean[r == -np.inf] = 0.0                    # REP 117: too close to measure
         if plan.identity:
             out = clean
         else:
@@ -299,7 +299,7 @@ class ScanResampler:
                 out[..., plan.sectors] = np.minimum.reduceat(clean[..., plan.src], plan.starts,
                                                              axis=-1)
             out[..., plan.fill_dst] = clean[..., plan.fill_src]
-        return np.clip(out, 0.0, no_return).astype(np.float32, copy=False)
+        return np.minimum(out, no_return, out=out)
 
 
 class ScanHistory:
@@ -313,8 +313,19 @@ class ScanHistory:
         self.frames = np.zeros((n, cfg.frames, cfg.beams), dtype=np.float32)
         self.filled = np.zeros(n, dtype=bool)
 
-    def push(self, scans: np.ndarray, robots: np.ndarray | Iterable[int] | None = None) -> None:
-        """Append one scan (m, beams) for ``robots`` (m indices; all robots when None)."""
+    def push(self, scans: np.ndarray,
+             robots: int | np.ndarray | Iterable[int] | None = None) -> None:
+        """Append one scan (m, beams) for ``robots`` (m indices, one index, or all if None)."""
+        if isinstance(robots, int | np.integer):
+            f = self.frames[robots]                     # a view: one robot, the node's case
+            scan = np.asarray(scans, dtype=np.float32).reshape(f.shape[1])
+            if self.filled[robots]:
+                f[:-1] = f[1:]
+                f[-1] = scan
+            else:
+                f[:] = scan
+                self.filled[robots] = True
+            return
         idx = (np.arange(len(self.frames)) if robots is None
                else np.asarray(list(robots) if not isinstance(robots, np.ndarray) else robots,
                                dtype=np.int64))
@@ -377,32 +388,36 @@ def running_target(paths: np.ndarray, poses: np.ndarray, horizon: int,
     """
     paths = np.asarray(paths, dtype=np.float64)
     poses = np.asarray(poses, dtype=np.float64)
-    single = paths.ndim == 2
-    if single:
-        paths, poses = paths[None], poses[None]
+    if paths.ndim == 2:
+        paths, poses = paths[None], poses.reshape(1, 3)
     if paths.ndim != 3 or paths.shape[-1] != 2 or poses.shape != (len(paths), 3):
         raise ValueError(f"paths must be (B, P, 2) with poses (B, 3), got {paths.shape} and "
                          f"{poses.shape}")
     b, p = paths.shape[:2]
-    lengths = np.full(b, p) if lengths is None else np.asarray(lengths, dtype=np.int64)
-    if np.any(lengths < 1) or np.any(lengths > p):
-        raise ValueError(f"every path needs 1..{p} points, got lengths {lengths.tolist()}")
     rows = np.arange(b)
-    d2 = np.sum((paths - poses[:, None, :2]) ** 2, axis=-1)
-    d2[np.arange(p)[None, :] >= lengths[:, None]] = np.inf
-    last = lengths - 1
+    d2 = np.square(paths[..., 0] - poses[:, 0:1]) + np.square(paths[..., 1] - poses[:, 1:2])
+    if lengths is None:
+        if p == 0:
+            raise ValueError("every path needs at least one point (empty path: no target)")
+        last = np.full(b, p - 1)
+    else:
+        lengths = np.asarray(lengths, dtype=np.int64)
+        if lengths.min() < 1 or lengths.max() > p:
+            raise ValueError(f"every path needs 1..{p} points, got lengths {lengths.tolist()}")
+        last = lengths - 1
+        if lengths.min() < p:
+            d2[np.arange(p) > last[:, None]] = np.inf
     k = np.minimum(np.argmin(d2, axis=1) + horizon, last)
     point = paths[rows, k]
-    nxt = paths[rows, np.minimum(k + 1, last)]
-    prv = paths[rows, np.maximum(k - 1, 0)]
-    seg = np.where((k < last)[:, None], nxt - point, point - prv)
-    toward = point - poses[:, :2]
-    seg = np.where((np.hypot(seg[:, 0], seg[:, 1]) > 1e-9)[:, None], seg, toward)
-    direction = np.where(np.hypot(seg[:, 0], seg[:, 1]) > 1e-9,
-                         np.arctan2(seg[:, 1], seg[:, 0]), poses[:, 2])
-    if single:
-        return RunningTarget(k[:1], point[:1], direction[:1])
-    return RunningTarget(k, point, direction)
+    seg = np.where((k < last)[:, None], paths[rows, np.minimum(k + 1, last)] - point,
+                   point - paths[rows, np.maximum(k - 1, 0)])
+    degenerate = np.abs(seg).sum(axis=1) <= 1e-12
+    if degenerate.any():   # one-point path or repeated points: toward the target, else heading
+        toward = point - poses[:, :2]
+        seg = np.where(degenerate[:, None], toward, seg)
+        still = np.abs(seg).sum(axis=1) <= 1e-12
+        seg[still] = np.stack([np.cos(poses[still, 2]), np.sin(poses[still, 2])], -1)
+    return RunningTarget(k, point, np.arctan2(seg[:, 1], seg[:, 0]))
 
 
 def path_features(target: RunningTarget, poses: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
@@ -443,27 +458,32 @@ def neighbour_graph(points: np.ndarray, velocities: np.ndarray, poses: np.ndarra
     points = np.asarray(points, dtype=np.float64).reshape(b, -1, 2)
     velocities = np.asarray(velocities, dtype=np.float64).reshape(b, -1, 2)
     k_in = points.shape[1]
-    keep = np.ones((b, k_in), bool) if valid is None else np.asarray(valid, bool).reshape(b, k_in)
     m = cfg.max_neighbours if pad_to is None else int(pad_to)
     if m < 0:
         raise ValueError(f"pad_to must be >= 0, got {pad_to}")
-    r, th = to_local_polar(points, poses[:, None, :])
-    with np.errstate(invalid="ignore"):
-        keep = keep & np.isfinite(r) & (r <= cfg.neighbour_range)
-        keep &= np.all(np.isfinite(velocities), axis=-1)
-    vel = world_to_robot(np.nan_to_num(velocities), poses[:, 2:3])
-    feats = np.concatenate([
-        _polar_features(np.nan_to_num(r), np.nan_to_num(th), cfg.neighbour_range, cfg.range_max),
-        vel / np.array([cfg.v_max, cfg.v_max])], axis=-1)
-    order = np.argsort(np.where(keep, r, np.inf), axis=1, kind="stable")
-    take = min(m, k_in, cfg.max_neighbours)
-    order = order[:, :take]
     nodes = np.zeros((b, m, NODE_FEATURES), dtype=np.float32)
     mask = np.zeros((b, m), dtype=np.float32)
-    sel = np.take_along_axis(keep, order, axis=1)
-    nodes[:, :take] = np.take_along_axis(feats, order[..., None], axis=1) * sel[..., None]
+    take = min(m, k_in, cfg.max_neighbours)
+    if take == 0:
+        return NeighbourGraph(nodes, mask, np.zeros(b, dtype=np.int64))
+    dx = points[..., 0] - poses[:, 0:1]
+    dy = points[..., 1] - poses[:, 1:2]
+    r = np.hypot(dx, dy)
+    keep = (r <= cfg.neighbour_range) & np.isfinite(velocities).all(axis=-1)  # NaN -> False
+    if valid is not None:
+        keep &= np.asarray(valid, dtype=bool).reshape(b, k_in)
+    order = np.argsort(np.where(keep, r, np.inf), axis=1, kind="stable")[:, :take]
+    rows = np.arange(b)[:, None]
+    sel = keep[rows, order]
+    yaw = poses[:, 2:3]
+    th = np.arctan2(dy[rows, order], dx[rows, order]) - yaw
+    vx, vy = velocities[rows, order, 0], velocities[rows, order, 1]
+    c, s = np.cos(yaw), np.sin(yaw)
+    feats = np.stack([r[rows, order] / cfg.range_max, np.cos(th), np.sin(th),
+                      (c * vx + s * vy) / cfg.v_max, (c * vy - s * vx) / cfg.v_max], axis=-1)
+    nodes[:, :take] = np.where(sel[..., None], feats, 0.0)
     mask[:, :take] = sel
-    return NeighbourGraph(nodes, mask, mask.sum(axis=1).astype(np.int64))
+    return NeighbourGraph(nodes, mask, sel.sum(axis=1))
 
 
 def runtime_pad(counts: Iterable[int], cfg: ObservationConfig) -> int:

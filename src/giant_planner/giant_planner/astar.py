@@ -94,16 +94,25 @@ class GridSearch:
         base = grid.base_cost
         graph.set_heuristic(cardinal=self.card * base, diagonal=self.diag * base)
         self._graph = graph
+        # One Pathfinder per map, reset between queries: a fresh one allocates and fills three
+        # grid-sized arrays (0.4 ms at 300 x 300, 4.5 ms at 1000 x 1000, measured).
+        self._pf = tcod.path.Pathfinder(graph)
+        self._unreached = np.iinfo(self._pf.distance.dtype).max
 
     def search(self, start: tuple[int, int], goal: tuple[int, int]) -> np.ndarray | None:
         """Cells (K, 2) (row, col) of a cheapest path from ``start`` to ``goal``, or None.
 
         Both cells must be free (the caller snaps them); the path includes both ends.
         """
-        pf = tcod.path.Pathfinder(self._graph)
+        pf = self._pf
+        # Documented reset: edit ``distance`` then ``rebuild_frontier``. Stale parent pointers
+        # of the previous query only matter for cells left unreached, hence the check below.
+        pf.distance[...] = self._unreached
+        pf.rebuild_frontier()
         pf.add_root(start)
         path = pf.path_to(goal)
-        if len(path) == 0 or tuple(path[-1]) != tuple(goal) or tuple(path[0]) != tuple(start):
+        if pf.distance[goal] == self._unreached or len(path) == 0 \
+                or tuple(path[0]) != tuple(start) or tuple(path[-1]) != tuple(goal):
             return None
         return np.asarray(path, dtype=np.int64)
 

@@ -186,3 +186,46 @@ def node_defaults(directory: Path | None = None) -> dict[str, Any]:
 def load_params(directory: Path | None = None) -> PlannerParams:
     """The core's parameters as configured in the YAML files."""
     return PlannerParams.from_ros(node_defaults(directory))
+
+
+@dataclass(frozen=True)
+class NodeSettings:
+    """planner_node's own parameters (deployment and replanning), checked like the core's."""
+
+    frame_id: str
+    map_topic: str
+    num_robots: int
+    replan_distance: float
+    replan_min_interval: float
+
+    ROS_NAMES = {
+        "frame_id": "frame_id",
+        "map_topic": "map_topic",
+        "num_robots": "num_robots",
+        "replan_distance": "replan.distance",
+        "replan_min_interval": "replan.min_interval",
+    }
+
+    def __post_init__(self) -> None:
+        if not self.frame_id:
+            raise ConfigError("frame_id = '': must name the global frame, e.g. 'map'")
+        if not self.map_topic:
+            raise ConfigError("map_topic = '': must name the map topic, e.g. '/map'")
+        if self.num_robots < 0:
+            raise ConfigError(f"num_robots = {self.num_robots}: must be >= 0")
+        if self.replan_distance < 0:
+            raise ConfigError(f"replan.distance = {self.replan_distance}: must be >= 0 (m; "
+                              "0 = never replan on deviation)")
+        if self.replan_min_interval < 0:
+            raise ConfigError(f"replan.min_interval = {self.replan_min_interval}: must be >= 0 s")
+
+    @classmethod
+    def from_ros(cls, values: dict[str, Any]) -> NodeSettings:
+        """Build from ROS parameter names; missing names are an error."""
+        kwargs: dict[str, Any] = {}
+        for f in fields(cls):
+            name = cls.ROS_NAMES[f.name]
+            if name not in values:
+                raise ConfigError(f"planner_node parameter '{name}' is missing")
+            kwargs[f.name] = _coerce(name, values[name], f.type)
+        return cls(**kwargs)

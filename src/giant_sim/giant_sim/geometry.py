@@ -51,8 +51,8 @@ class StaticGeometry:
     def scaled(self, s: float) -> StaticGeometry:
         """A copy with every coordinate multiplied by ``s`` (radii of discs too)."""
         b = self.bounds
-        return StaticGeometry(self.segments * s, self.discs * s,
-                              [p * s for p in self.polygons], (b[0] * s, b[1] * s, b[2] * s, b[3] * s))
+        return StaticGeometry(self.segments * s, self.discs * s, [p * s for p in self.polygons],
+                              (b[0] * s, b[1] * s, b[2] * s, b[3] * s))
 
 
 def polygon_edges(vertices: np.ndarray) -> np.ndarray:

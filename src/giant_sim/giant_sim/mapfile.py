@@ -33,7 +33,7 @@ def load_map(yaml_path: str | Path) -> GridMap:
         res = float(doc["resolution"])
         origin = [float(v) for v in doc["origin"]]
         occ_t = float(doc.get("occupied_thresh", 0.65))
-        free_t = float(doc.get("free_thresh", 0.25))
+        free_t = float(doc.get("free_thresh", 0.196))
         negate = int(doc.get("negate", 0))
     except (TypeError, ValueError) as e:
         raise ConfigError(f"{path}: resolution, origin, thresholds and negate must be numbers: {e}"
@@ -86,4 +86,4 @@ def save_map(gm: GridMap, yaml_path: str | Path) -> None:
     path.write_text(
         f"image: {image.name}\nmode: trinary\nresolution: {gm.resolution}\n"
         f"origin: [{gm.origin[0]}, {gm.origin[1]}, 0.0]\nnegate: 0\n"
-        "occupied_thresh: 0.65\nfree_thresh: 0.25\n")
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")

@@ -166,6 +166,7 @@ class SimParams:
     clock_mode: str = "realtime"
     real_time_factor: float = 1.0
     lockstep_timeout_s: float = 1.0
+    lockstep_republish_s: float = 0.2
     cmd_timeout_s: float = 0.5
     map_resolution: float = 0.05
     no_return: str = "inf"

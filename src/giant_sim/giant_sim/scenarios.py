@@ -291,7 +291,10 @@ def load_scenario(name: str, agents: int | None = None, seed: int = 0,
         if not path.is_file():
             raise ScenarioError(f"unknown scenario '{name}'; valid: {', '.join(scenario_names())}"
                                 " (or a path to a scenario YAML file)")
-    doc = load_yaml(path)
+    try:
+        doc = load_yaml(path)
+    except ConfigError as e:
+        raise ScenarioError(str(e)) from e
     if not isinstance(doc, dict) or "generator" not in doc:
         raise ScenarioError(f"{path}: a scenario needs keys generator, size, robots, params")
     gen_name = doc["generator"]

@@ -31,7 +31,8 @@ def _turn_terms(w: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
     f = np.where(small, dt - w * w * dt ** 3 / 6.0, s / ws)
     g = np.where(small, w * dt * dt / 2.0, (1.0 - c) / ws)
     df = np.where(small, -w * dt ** 3 / 3.0, (dt * c * ws - s) / (ws * ws))
-    dg = np.where(small, dt * dt / 2.0 - w * w * dt ** 4 / 8.0, (dt * s * ws - (1.0 - c)) / (ws * ws))
+    dg = np.where(small, dt * dt / 2.0 - w * w * dt ** 4 / 8.0,
+                  (dt * s * ws - (1.0 - c)) / (ws * ws))
     return s, c, f, g, df, dg
 
 

@@ -268,9 +268,8 @@ def _coerce(name: str, value: Any, typ: type) -> Any:
     elif typ is float:
         if isinstance(value, int | float) and not isinstance(value, bool):
             return float(value)
-    elif typ is str:
-        if isinstance(value, str):
-            return value
+    elif typ is str and isinstance(value, str):
+        return value
     raise ConfigError(f"parameter {name} must be of type {typ.__name__}, got {value!r}")
 
 

@@ -21,15 +21,17 @@ from .scan import ScanPoints
 
 
 def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
-            gap_range_frac: float) -> tuple[ScanPoints, np.ndarray]:
+            gap_range_frac: float) -> tuple[ScanPoints, np.ndarray, np.ndarray]:
     """Cluster the returns of one scan.
 
     Returns the points re-ordered so that every cluster is a contiguous run (only a cluster
-    wrapping around a full circle needs moving) and the start index of each run.
+    wrapping around a full circle needs moving), the start index of each run and, for each
+    re-ordered point, its index in ``pts``.
     """
     m = len(pts)
+    order = np.arange(m)
     if m == 0:
-        return pts, np.zeros(0, dtype=np.int64)
+        return pts, np.zeros(0, dtype=np.int64), order
     step = np.linalg.norm(np.diff(pts.xy, axis=0), axis=1)
     limit = gap_m + gap_range_frac * np.minimum(pts.rng[:-1], pts.rng[1:])
     # A beam without a return between two returns means the beam passed between them.
@@ -42,7 +44,8 @@ def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
             pts = ScanPoints(np.roll(pts.xy, shift, axis=0), np.roll(pts.beam, shift),
                              np.roll(pts.rng, shift), np.roll(pts.dir, shift, axis=0), pts.origin)
             starts = np.concatenate([[0], starts[1:-1] + shift])
-    return pts, starts.astype(np.int64)
+            order = np.roll(order, shift)
+    return pts, starts.astype(np.int64), order
 
 
 @dataclass

@@ -1,0 +1,273 @@
+"""local_nav_node: the GIANT policy for one or many robots, one batched ONNX call per cycle.
+
+Per robot ``<ns>`` it subscribes ``scan`` (sensor-data QoS), ``odom``, ``plan`` and
+``goal_pose`` (transient_local), ``tracked_clusters`` and publishes ``cmd_vel`` once per scan.
+Scans arriving within ``batch_window_s`` of each other (the simulator publishes all robots'
+scans together) are answered by one policy call; when every robot has a pending scan the
+batch runs at once. All behaviour lives in ``controller.LocalNavigator``; this adapter only
+converts messages and never lets a malformed one escape a callback: it logs a throttled
+warning naming the field and stops that robot.
+
+A wrong model (missing, corrupt, other layout) ends the process at start-up with exit code 2
+and a message naming the expected inputs; at run time every failure makes robots stop.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from giant_sim.params import ConfigError, shared_params
+from nav_msgs.msg import Odometry, Path
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan, PointCloud2, PointField
+
+from .controller import ERRORS, LocalNavigator, Status
+from .models import ModelError, resolve_model
+from .observation import ObservationConfig
+from .onnx_policy import OnnxPolicy, expected_signature
+from .params import NODE_NAME, from_block, local_nav_params
+
+_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_THROTTLE_S = 5.0
+
+
+def yaw_of(q) -> float:
+    """Heading of a geometry_msgs Quaternion (rotation about z)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def cloud_to_neighbours(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
+    """tracked_clusters -> (closest points (K, 2), velocities (K, 2)) in the cloud's frame.
+
+    Needs float32 fields x, y, vx, vy (the tracker's documented layout; others are ignored).
+    Raises ValueError naming the problem otherwise.
+    """
+    n = msg.width * msg.height
+    if n == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    fields = {f.name: f for f in msg.fields}
+    missing = [k for k in ("x", "y", "vx", "vy") if k not in fields]
+    if missing:
+        raise ValueError(f"fields: missing {missing} (need float32 x, y, vx, vy)")
+    if any(fields[k].datatype != PointField.FLOAT32 for k in ("x", "y", "vx", "vy")):
+        raise ValueError("fields: x, y, vx, vy must be FLOAT32")
+    if msg.point_step < 16 or len(msg.data) < n * msg.point_step:
+        raise ValueError(f"data: {len(msg.data)} bytes for {n} points of point_step "
+                         f"{msg.point_step}")
+    fmt = ">f4" if msg.is_bigendian else "<f4"
+    names = ["x", "y", "vx", "vy"]
+    dtype = np.dtype({"names": names, "formats": [fmt] * 4,
+                      "offsets": [fields[k].offset for k in names],
+                      "itemsize": msg.point_step})
+    if msg.height > 1 and msg.row_step != msg.width * msg.point_step:
+        raise ValueError("row_step: padded multi-row clouds are not supported")
+    arr = np.frombuffer(memoryview(msg.data), dtype=dtype, count=n)
+    pts = np.stack([arr["x"], arr["y"]], -1).astype(np.float64)
+    vel = np.stack([arr["vx"], arr["vy"]], -1).astype(np.float64)
+    return pts, vel
+
+
+class LocalNavNode(Node):
+    """ROS adapter of ``LocalNavigator`` for the robots of ``robot_namespaces``."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        lp, sp = local_nav_params(), shared_params()
+        p = self._declare({
+            "variant": lp.variant, "model": lp.model, "num_robots": lp.num_robots,
+            "neighbour_source": lp.neighbour_source, "stale_timeout_s": lp.stale_timeout_s,
+            "batch_window_s": lp.batch_window_s, "onnx_threads": lp.onnx_threads,
+            "observation.goal_distance_clip": lp.goal_distance_clip,
+            "observation.max_neighbours": lp.max_neighbours,
+            "robot.v_max": sp.robot.v_max, "robot.w_max": sp.robot.w_max,
+            "lidar.beams": sp.lidar.beams, "lidar.fov_deg": sp.lidar.fov_deg,
+            "lidar.range_max": sp.lidar.range_max, "lidar.frames": sp.lidar.frames,
+            "episode.path_horizon": sp.episode.path_horizon,
+            "episode.goal_tolerance": sp.episode.goal_tolerance,
+        })
+        self.declare_parameter("robot_namespaces", Parameter.Type.STRING_ARRAY)
+        try:
+            namespaces = list(self.get_parameter("robot_namespaces").value or [])
+        except ParameterUninitializedException:  # not set: an empty list has no ROS type
+            namespaces = []
+        lp = from_block({k: v for k, v in p.items()
+                         if not k.startswith(("robot.", "lidar.", "episode."))},
+                        f"{NODE_NAME} parameters")
+        cfg = ObservationConfig(
+            beams=p["lidar.beams"], fov_deg=p["lidar.fov_deg"], range_max=p["lidar.range_max"],
+            frames=p["lidar.frames"], horizon=p["episode.path_horizon"],
+            goal_distance_clip=lp.goal_distance_clip, max_neighbours=lp.max_neighbours,
+            v_max=p["robot.v_max"], w_max=p["robot.w_max"])
+        try:
+            path = resolve_model(lp.model, lp.variant)
+        except ModelError as e:
+            raise ModelError(f"{e}; a {lp.variant!r} model must have "
+                             f"{expected_signature(cfg, lp.variant)}") from e
+        self.policy = OnnxPolicy(path, cfg, lp.variant, threads=lp.onnx_threads)
+        if not namespaces and lp.num_robots > 0:
+            namespaces = [f"robot_{i}" for i in range(lp.num_robots)]
+        self.namespaces = [ns.strip("/") for ns in namespaces] or [""]
+        n = len(self.namespaces)
+        self.nav = LocalNavigator(
+            n, self.policy, cfg, lp.variant, goal_tolerance=p["episode.goal_tolerance"],
+            stale_timeout_s=lp.stale_timeout_s,
+            use_neighbours=lp.neighbour_source == "tracked_clusters")
+        self.window = lp.batch_window_s
+        self.stale_timeout = lp.stale_timeout_s
+        self.pending: set[int] = set()
+        self.moving = [False] * n
+        self.last_status: list[Status | None] = [None] * n
+        self.pubs = [self._connect(i, ns) for i, ns in enumerate(self.namespaces)]
+        self.create_timer(max(self.window, 0.01), self._on_timer)
+        self.get_logger().info(
+            f"serving {n} robot(s) {self.namespaces} with {lp.variant} model {path} "
+            f"(neighbours: {lp.neighbour_source})")
+
+    # ---------------------------------------------------------------- helpers
+    def _connect(self, i: int, ns: str):
+        """Subscriptions of robot ``i``; returns its cmd_vel publisher."""
+        def topic(name: str) -> str:
+            return f"/{ns}/{name}" if ns else name
+
+        def sub(msg_type, name: str, handler, qos) -> None:
+            self.create_subscription(msg_type, topic(name),
+                                     lambda m: self._guard(handler, i, m, name), qos)
+
+        sub(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
+        sub(Odometry, "odom", self._on_odom, 10)
+        sub(Path, "plan", self._on_plan, _LATCHED)
+        sub(PoseStamped, "goal_pose", self._on_goal, _LATCHED)
+        if self.nav.use_neighbours:
+            sub(PointCloud2, "tracked_clusters", self._on_clusters, 10)
+        return self.create_publisher(Twist, topic("cmd_vel"), 10)
+
+    def _declare(self, defaults: dict) -> dict:
+        return {k: self.declare_parameter(k, v).value for k, v in defaults.items()}
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _stamp(self, stamp) -> float:
+        """Message time on the node's clock; an unset stamp counts as 'now'."""
+        t = stamp.sec + stamp.nanosec * 1e-9
+        return t if t > 0.0 else self._now()
+
+    def _name(self, i: int) -> str:
+        return self.namespaces[i] or self.get_namespace()
+
+    def _guard(self, fn, i: int, msg, topic: str) -> None:
+        """Run a callback; a malformed message is a throttled warning and a stop, never a crash."""
+        try:
+            fn(i, msg)
+        except Exception as e:  # the node must survive any message
+            self.get_logger().warning(f"{self._name(i)}/{topic}: rejected message: {e}",
+                                      throttle_duration_sec=_THROTTLE_S)
+            if topic == "scan":
+                self._publish(i, 0.0, 0.0)
+
+    # ---------------------------------------------------------------- callbacks
+    def _on_scan(self, i: int, msg: LaserScan) -> None:
+        self.nav.set_scan(i, np.asarray(msg.ranges, dtype=np.float32), msg.angle_min,
+                          msg.angle_increment, msg.range_min, msg.range_max,
+                          self._stamp(msg.header.stamp))
+        self.pending.add(i)
+        if self.window <= 0.0 or len(self.pending) == self.nav.n:
+            self._flush()
+
+    def _on_odom(self, i: int, msg: Odometry) -> None:
+        pose = msg.pose.pose
+        self.nav.set_odom(i, (pose.position.x, pose.position.y, yaw_of(pose.orientation)),
+                          (msg.twist.twist.linear.x, msg.twist.twist.angular.z),
+                          self._stamp(msg.header.stamp))
+
+    def _on_plan(self, i: int, msg: Path) -> None:
+        self.nav.set_plan(i, np.array([(ps.pose.position.x, ps.pose.position.y)
+                                       for ps in msg.poses], dtype=np.float64).reshape(-1, 2))
+
+    def _on_goal(self, i: int, msg: PoseStamped) -> None:
+        self.nav.set_goal(i, (msg.pose.position.x, msg.pose.position.y))
+
+    def _on_clusters(self, i: int, msg: PointCloud2) -> None:
+        pts, vel = cloud_to_neighbours(msg)
+        self.nav.set_neighbours(i, pts, vel, self._stamp(msg.header.stamp))
+
+    def _on_timer(self) -> None:
+        if self.pending:
+            try:
+                self._flush()
+            except Exception as e:  # step() already turns policy failures into stops
+                self.get_logger().error(f"control cycle failed: {e}",
+                                        throttle_duration_sec=_THROTTLE_S)
+        now = self._now()
+        for i, r in enumerate(self.nav.robots):   # scans stopped: do not keep the last command
+            if self.moving[i] and (r.scan_time is None or now - r.scan_time > self.stale_timeout):
+                self._publish(i, 0.0, 0.0)
+                self._report(i, Status.STALE_SCAN)
+
+    # ---------------------------------------------------------------- output
+    def _flush(self) -> None:
+        robots = sorted(self.pending)
+        self.pending.clear()
+        cmds, status = self.nav.step(robots, self._now())
+        for i, (v, w), s in zip(robots, cmds, status, strict=True):
+            self._publish(i, float(v), float(w))
+            self._report(i, s)
+
+    def _publish(self, i: int, v: float, w: float) -> None:
+        msg = Twist()
+        msg.linear.x, msg.angular.z = v, w
+        self.pubs[i].publish(msg)
+        self.moving[i] = v != 0.0 or w != 0.0
+
+    def _report(self, i: int, s: Status) -> None:
+        """Log status changes once (errors throttled, with the running error count)."""
+        if s in ERRORS:
+            self.get_logger().error(f"{self._name(i)}: policy failed ({s.value}); stopping "
+                                    f"(errors so far: {self.nav.errors})",
+                                    throttle_duration_sec=_THROTTLE_S)
+        elif s is not self.last_status[i]:
+            if s in (Status.OK, Status.AT_GOAL):
+                self.get_logger().info(f"{self._name(i)}: {s.value}")
+            else:
+                self.get_logger().warning(f"{self._name(i)}: stopped ({s.value})")
+        self.last_status[i] = s
+
+    def stop_all(self) -> None:
+        """Zero Twist to every robot (on shutdown: do not leave bases driving)."""
+        for i in range(self.nav.n):
+            self._publish(i, 0.0, 0.0)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``local_nav_node``: exit 2 on a configuration or model error."""
+    rclpy.init(args=args)
+    try:
+        node = LocalNavNode()
+    except (ModelError, ConfigError, ValueError) as e:
+        rclpy.logging.get_logger(NODE_NAME).fatal(str(e))
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        with contextlib.suppress(Exception):  # the context may already be shut down
+            node.stop_all()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

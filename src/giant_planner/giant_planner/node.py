@@ -1,0 +1,291 @@
+"""planner_node: the ROS 2 adapter around :class:`giant_planner.planner.GlobalPlanner`.
+
+Subscribes ``/map`` (reliable, transient local) and, per robot, ``<ns>/goal_pose`` (transient
+local) and ``<ns>/odom``; publishes ``<ns>/plan`` (nav_msgs/Path in ``map``, transient local).
+It plans when a goal arrives (a re-sent goal is a replan request), when a new map arrives, and
+when the robot is farther than ``replan.distance`` from its plan. A goal that arrives before the
+map or the first odometry is kept and planned as soon as both are there.
+
+An empty Path means "no valid plan": it is published on every failure, so no stale plan stays
+latched, and the failure is logged with its Nav2-style code. Malformed messages never stop the
+node: they are dropped with a throttled warning that names the field.
+
+One process serves the robots of ``robot_namespaces`` (or robot_0..robot_{num_robots-1}); with
+neither it serves one robot in its own namespace (``--ros-args -r __ns:=/robot_0``) on relative
+topics. Odometry poses are taken as ``map`` poses: in the simulator ``<ns>/odom`` coincides with
+``map`` (there is no tf2 on this project's wheels).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .errors import ConfigError, MapError, PlanningError
+from .grid import OccupancyMap
+from .params import NODE_NAME, NodeSettings, PlannerParams, node_defaults
+from .planner import GlobalPlanner
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+WARN_PERIOD_S = 5.0
+FAIL_LOG_PERIOD_S = 10.0
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
+
+
+def robot_namespaces(names, num_robots: int) -> list[str]:
+    """The served namespaces ('' = the node's own namespace); raises ConfigError if invalid.
+
+    ``names`` is the parameter's value: a string array, or empty (rclpy types an empty
+    default array as a byte array).
+    """
+    if names is None or (not isinstance(names, str) and len(names) == 0):
+        names = []
+    if isinstance(names, str) or not all(isinstance(n, str) for n in names):
+        raise ConfigError(f"robot_namespaces = {names!r}: must be a string array, e.g. "
+                          "\"[robot_0, robot_1]\"")
+    names = list(names)
+    if isinstance(num_robots, bool) or not isinstance(num_robots, int) or num_robots < 0:
+        raise ConfigError(f"num_robots = {num_robots!r}: must be an integer >= 0")
+    out = [n.strip("/") for n in names]
+    if not out and num_robots:
+        out = [f"robot_{i}" for i in range(num_robots)]
+    for n in out:
+        if not NAME_RE.match(n):
+            raise ConfigError(f"robot_namespaces entry {n!r}: must be a ROS name such as "
+                              "'robot_0' (letters, digits, '_', '/'-separated)")
+    if len(set(out)) != len(out):
+        raise ConfigError(f"robot_namespaces {out}: entries must be unique")
+    return out or [""]
+
+
+def yaw_of(q) -> float:
+    """Yaw of a geometry_msgs/Quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def occupancy_from_msg(msg: OccupancyGrid) -> OccupancyMap:
+    """nav_msgs/OccupancyGrid -> core map; MapError names the offending field."""
+    info = msg.info
+    q = info.origin.orientation
+    values = (q.x, q.y, q.z, q.w)
+    if not all(math.isfinite(v) for v in values) or max(abs(q.x), abs(q.y), abs(q.z)) > 1e-6 \
+            or abs(q.w) < 1e-6:
+        raise MapError(f"info.origin.orientation = {values}: only axis-aligned maps are "
+                       "supported (identity quaternion)")
+    data = np.frombuffer(msg.data, dtype=np.int8) if len(msg.data) else np.zeros(0, np.int8)
+    return OccupancyMap.from_flat(data, info.width, info.height, info.resolution,
+                                  info.origin.position.x, info.origin.position.y)
+
+
+@dataclass
+class Robot:
+    """What the node knows about one robot."""
+
+    ns: str
+    plan_pub: object = None
+    goal: PoseStamped | None = None
+    position: tuple[float, float] | None = None
+    plan: np.ndarray | None = None          # (N, 2) points of the published plan, None if none
+    attempted: bool = False                 # planned (or failed) for the current goal
+    last_plan_time: float = -math.inf       # monotonic s of the last planning attempt
+    last_fail: tuple[str, float] = field(default=("", -math.inf))
+
+
+class PlannerNode(Node):
+    """Global planner node (see the module docstring)."""
+
+    def __init__(self) -> None:
+        super().__init__(NODE_NAME)
+        # Every parameter is dynamically typed so that "-p inflation.safety_margin:=0" (an int)
+        # is accepted; the values are checked, with messages naming them, by the params module.
+        dynamic = ParameterDescriptor(dynamic_typing=True)
+        defaults = node_defaults()
+        defaults["robot_namespaces"] = []
+        for name, value in defaults.items():
+            self.declare_parameter(name, value, dynamic)
+        values = {n: self.get_parameter(n).value for n in defaults}
+        self.settings = NodeSettings.from_ros(values)
+        self.frame_id = self.settings.frame_id
+        self.planner = GlobalPlanner(PlannerParams.from_ros(values))
+        names = robot_namespaces(values["robot_namespaces"], self.settings.num_robots)
+        self._warned: dict[str, float] = {}
+
+        self.create_subscription(OccupancyGrid, self.settings.map_topic, self._on_map, LATCHED)
+        self.robots: dict[str, Robot] = {}
+        for ns in names:
+            r = Robot(ns)
+            r.plan_pub = self.create_publisher(Path, self._topic(ns, "plan"), LATCHED)
+            self.create_subscription(PoseStamped, self._topic(ns, "goal_pose"),
+                                     self._bind("goal_pose", self._on_goal, r), LATCHED)
+            self.create_subscription(Odometry, self._topic(ns, "odom"),
+                                     self._bind("odom", self._on_odom, r), 10)
+            self.robots[ns] = r
+        p = self.planner.params
+        self.get_logger().info(
+            f"planning for {[n or self.get_namespace() for n in names]}: inflation radius "
+            f"{p.inflation_radius:.3f} m, spacing {p.path_spacing} m, unknown = {p.unknown}")
+
+    # ----------------------------------------------------------------- helpers
+    @staticmethod
+    def _topic(ns: str, name: str) -> str:
+        return f"/{ns}/{name}" if ns else name
+
+    def _warn(self, key: str, text: str) -> None:
+        """A warning at most once per WARN_PERIOD_S for each key (robot and field)."""
+        now = time.monotonic()
+        if now - self._warned.get(key, -math.inf) >= WARN_PERIOD_S:
+            self._warned[key] = now
+            self.get_logger().warning(text)
+
+    def _bind(self, topic: str, fn, r: Robot):
+        """A subscription callback for robot ``r`` that guards ``fn``."""
+        key = f"{r.ns or 'robot'} {topic}"
+        return lambda msg: self._guard(key, fn, r, msg)
+
+    def _guard(self, key: str, fn, *args) -> None:
+        """Run a callback; a malformed message costs a warning, never the node."""
+        try:
+            fn(*args)
+        except (MapError, ValueError, TypeError, AttributeError) as e:
+            self._warn(key, f"dropped {key} message: {e}")
+        except Exception as e:  # noqa: BLE001 - a node must not die on one message
+            self._warn(key, f"error while handling {key}: {type(e).__name__}: {e}")
+
+    # --------------------------------------------------------------- callbacks
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        self._guard("map", self._handle_map, msg)
+
+    def _handle_map(self, msg: OccupancyGrid) -> None:
+        if msg.header.frame_id != self.frame_id:
+            raise MapError(f"header.frame_id = {msg.header.frame_id!r}: the map must be in "
+                           f"frame_id {self.frame_id!r}")
+        occ = occupancy_from_msg(msg)
+        t0 = time.perf_counter()
+        if not self.planner.set_map(occ):
+            return
+        s = occ.spec
+        self.get_logger().info(
+            f"map {s.width} x {s.height} at {s.resolution} m prepared in "
+            f"{(time.perf_counter() - t0) * 1e3:.1f} ms; replanning every robot with a goal")
+        for r in self.robots.values():
+            if r.goal is not None:
+                self._plan(r)
+
+    def _on_goal(self, r: Robot, msg: PoseStamped) -> None:
+        if msg.header.frame_id != self.frame_id:
+            raise ValueError(f"goal_pose header.frame_id = {msg.header.frame_id!r}: goals must "
+                             f"be in frame_id {self.frame_id!r}")
+        p = msg.pose.position
+        if not (math.isfinite(p.x) and math.isfinite(p.y)):
+            raise ValueError(f"goal_pose pose.position = ({p.x}, {p.y}): must be finite")
+        r.goal, r.attempted = msg, False
+        if self.planner.has_map and r.position is not None:
+            self._plan(r)
+        else:
+            missing = [w for w, ok in (("/map", self.planner.has_map),
+                                       ("odom", r.position is not None)) if not ok]
+            self.get_logger().info(f"{r.ns or 'robot'}: goal ({p.x:.2f}, {p.y:.2f}) kept until "
+                                   f"{' and '.join(missing)} arrive(s)")
+
+    def _on_odom(self, r: Robot, msg: Odometry) -> None:
+        p = msg.pose.pose.position
+        if not (math.isfinite(p.x) and math.isfinite(p.y)):
+            raise ValueError(f"odom pose.pose.position = ({p.x}, {p.y}): must be finite")
+        r.position = (p.x, p.y)
+        if r.goal is None or not self.planner.has_map:
+            return
+        due = time.monotonic() - r.last_plan_time >= self.settings.replan_min_interval
+        if not r.attempted:
+            self._plan(r)
+        elif r.plan is None and due:
+            self._plan(r)          # retry a failed plan: the robot may have moved clear
+        elif (r.plan is not None and self.settings.replan_distance > 0 and due
+              and distance_to_path(r.position, r.plan) > self.settings.replan_distance):
+            self._plan(r)
+
+    # ---------------------------------------------------------------- planning
+    def _plan(self, r: Robot) -> None:
+        assert r.goal is not None and r.position is not None
+        r.attempted, r.last_plan_time = True, time.monotonic()
+        g = r.goal.pose
+        try:
+            plan = self.planner.plan(r.position, (g.position.x, g.position.y))
+        except PlanningError as e:
+            r.plan = None
+            r.plan_pub.publish(self._path_msg([], g.orientation))
+            now = time.monotonic()
+            if e.code.name != r.last_fail[0] or now - r.last_fail[1] >= FAIL_LOG_PERIOD_S:
+                r.last_fail = (e.code.name, now)
+                self.get_logger().error(f"{r.ns or 'robot'}: no plan, {e} (published an empty "
+                                        "Path: the robot must stop)")
+            return
+        r.plan, r.last_fail = plan.points, ("", -math.inf)
+        r.plan_pub.publish(self._path_msg(plan.points, g.orientation))
+        self.get_logger().debug(f"{r.ns or 'robot'}: plan of {plan.length:.2f} m, "
+                                f"{len(plan.points)} points in {plan.planning_time * 1e3:.2f} ms")
+
+    def _path_msg(self, points, goal_orientation) -> Path:
+        msg = Path()
+        msg.header.frame_id = self.frame_id
+        msg.header.stamp = self.get_clock().now().to_msg()
+        n = len(points)
+        for i, (x, y) in enumerate(points):
+            ps = PoseStamped()
+            ps.header = msg.header
+            ps.pose.position.x, ps.pose.position.y = float(x), float(y)
+            if i == n - 1:
+                ps.pose.orientation = goal_orientation
+            else:
+                nx, ny = points[i + 1]
+                yaw = math.atan2(ny - y, nx - x)
+                ps.pose.orientation.z, ps.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+            msg.poses.append(ps)
+        return msg
+
+
+def distance_to_path(xy: tuple[float, float], points: np.ndarray) -> float:
+    """Distance from a point to the polyline ``points`` (N, 2)."""
+    p = np.asarray(xy, dtype=float)
+    if len(points) == 1:
+        return float(np.hypot(*(p - points[0])))
+    a, b = points[:-1], points[1:]
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-18), 0, 1)
+    d = a + t[:, None] * ab - p
+    return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``planner_node``."""
+    rclpy.init(args=args)
+    try:
+        node = PlannerNode()
+    except (ConfigError, ParameterException) as e:
+        print(f"planner_node: bad parameter: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,260 @@
+"""``sim_node``: the simulator as a ROS 2 node (thin adapter over giant_sim.world).
+
+Publishes /map (transient local), /clock and, per robot ``robot_<i>``: scan (sensor-data
+QoS), odom (noisy, as the robot would measure it), goal_pose (transient local) and
+ground_truth (noise-free, for evaluation only); subscribes cmd_vel.
+
+Clock modes: ``realtime`` steps on a wall timer of dt / real_time_factor; ``lockstep``
+publishes the observations of step k, waits until every active robot has answered with a
+cmd_vel (or ``lockstep_timeout_s`` passes) and only then steps -- fast and deterministic
+evaluation over DDS, whatever the machine's load. A robot with no command for
+``cmd_timeout_s`` of sim time stops (watchdog). NaN/inf commands are ignored and counted.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import LaserScan
+
+from .lidar import beam_layout
+from .occupancy import occupancy_grid
+from .params import ConfigError, SimParams, sim_params
+from .scenarios import load_scenario
+from .world import ACTIVE, STATUS_NAMES, World
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+
+
+def stamp(msg_header, t: float) -> None:
+    sec = int(math.floor(t + 1e-9))
+    msg_header.stamp.sec = sec
+    msg_header.stamp.nanosec = int(round((t - sec) * 1e9)) % 1_000_000_000
+
+
+def yaw_quaternion(q, yaw: float) -> None:
+    q.x = q.y = 0.0
+    q.z = math.sin(0.5 * yaw)
+    q.w = math.cos(0.5 * yaw)
+
+
+class SimNode(Node):
+    """The simulator node: owns a World and exchanges its state over DDS."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_node")
+        defaults = sim_params()
+        for name, value in vars(defaults).items():
+            self.declare_parameter(name, value)
+        values = {k: self.get_parameter(k).value for k in vars(defaults)}
+        self.cfg = SimParams(**values)  # validates; raises ConfigError
+        sc = load_scenario(self.cfg.scenario, agents=self.cfg.agents or None, seed=self.cfg.seed,
+                           scale=self.cfg.scale)
+        self.world = World(sc, seed=self.cfg.seed, noise=self.cfg.noise,
+                           substeps=self.cfg.substeps)
+        n = self.world.n
+        self.ns = [f"robot_{i}" for i in range(n)]
+        self.cmds = np.zeros((n, 2))
+        self.last_cmd_time = np.full(n, -np.inf)  # sim time of the last valid command
+        self.pending: set[int] = set()
+        self.bad_cmds = 0
+        self.step_published_wall = self.last_send_wall = time.monotonic()
+        self.outbox: list = []
+
+        self.map_pub = self.create_publisher(OccupancyGrid, "/map", LATCHED)
+        self.clock_pub = self.create_publisher(Clock, "/clock", 10)
+        self.scan_pubs = [self.create_publisher(LaserScan, f"/{ns}/scan", qos_profile_sensor_data)
+                          for ns in self.ns]
+        self.odom_pubs = [self.create_publisher(Odometry, f"/{ns}/odom", 10) for ns in self.ns]
+        self.gt_pubs = [self.create_publisher(Odometry, f"/{ns}/ground_truth", 10)
+                        for ns in self.ns] if self.cfg.publish_ground_truth else []
+        self.goal_pubs = [self.create_publisher(PoseStamped, f"/{ns}/goal_pose", LATCHED)
+                          for ns in self.ns]
+        self.cmd_subs = [self.create_subscription(Twist, f"/{ns}/cmd_vel",
+                                                  lambda m, i=i: self.on_cmd(i, m), 10)
+                         for i, ns in enumerate(self.ns)]
+        self.publish_map(sc)
+        self.publish_goals()
+        self.publish_state()
+        if self.cfg.clock_mode == "realtime":
+            self.timer = self.create_timer(self.world.dt / self.cfg.real_time_factor, self.tick)
+        else:
+            self.timer = self.create_timer(0.0005, self.lockstep_poll)
+        self.get_logger().info(
+            f"scenario '{sc.name}' with {n} robots, clock {self.cfg.clock_mode}, "
+            f"noise {'on' if self.cfg.noise else 'off'}")
+
+    # ---------------------------------------------------------------- inputs
+    def on_cmd(self, i: int, msg: Twist) -> None:
+        try:
+            v, w = float(msg.linear.x), float(msg.angular.z)
+        except (TypeError, ValueError, AttributeError):
+            v = w = float("nan")
+        if not (math.isfinite(v) and math.isfinite(w)):
+            self.bad_cmds += 1
+            self.get_logger().warning(
+                f"{self.ns[i]}/cmd_vel: non-finite linear.x/angular.z ignored "
+                f"({self.bad_cmds} so far)", throttle_duration_sec=self.cfg.warn_throttle_s)
+            return
+        self.cmds[i] = (v, w)
+        self.last_cmd_time[i] = self.world.time
+        self.pending.discard(i)
+
+    # ---------------------------------------------------------------- stepping
+    def step(self) -> None:
+        w = self.world
+        stale = w.time - self.last_cmd_time > self.cfg.cmd_timeout_s + 1e-9
+        cmds = np.where(stale[:, None], 0.0, self.cmds)
+        before = w.status.copy()
+        w.step(cmds)
+        for i in np.nonzero(before != w.status)[0]:
+            extra = f" ({w.collided_with[i]})" if w.collided_with[i] else ""
+            self.get_logger().info(f"{self.ns[i]} {STATUS_NAMES[int(w.status[i])]} at "
+                                   f"t={w.event_time[i]:.1f} s{extra}")
+        self.publish_state()
+        if w.done and self.cfg.exit_when_done:
+            self.get_logger().info("every robot has arrived or collided: exiting")
+            raise SystemExit(0)
+
+    def tick(self) -> None:
+        self.step()
+
+    def lockstep_poll(self) -> None:
+        now = time.monotonic()
+        waited = now - self.step_published_wall
+        if self.pending and waited < self.cfg.lockstep_timeout_s:
+            # Late joiners (and lost best-effort scans) would otherwise wait for a step that
+            # never comes: re-send this step's messages, unchanged, until everyone answered.
+            if now - self.last_send_wall >= self.cfg.lockstep_republish_s:
+                self.send(self.outbox)
+            return
+        if self.pending:
+            self.get_logger().warning(
+                f"lockstep: no cmd_vel from {sorted(self.ns[i] for i in self.pending)} within "
+                f"{self.cfg.lockstep_timeout_s} s; stepping anyway",
+                throttle_duration_sec=self.cfg.warn_throttle_s)
+        self.step()
+
+    # ---------------------------------------------------------------- outputs
+    def publish_map(self, sc) -> None:
+        gm = occupancy_grid(sc.geometry, self.cfg.map_resolution)
+        msg = OccupancyGrid()
+        msg.header.frame_id = "map"
+        stamp(msg.header, self.world.time)
+        msg.info.resolution = float(gm.resolution)
+        msg.info.height, msg.info.width = (int(s) for s in gm.shape)
+        msg.info.origin.position.x, msg.info.origin.position.y = (float(o) for o in gm.origin)
+        msg.info.origin.orientation.w = 1.0
+        msg.data = array.array("b", gm.data.astype(np.int8).tobytes())
+        self.map_pub.publish(msg)
+
+    def publish_goals(self) -> None:
+        for i, pub in enumerate(self.goal_pubs):
+            msg = PoseStamped()
+            msg.header.frame_id = "map"
+            stamp(msg.header, self.world.time)
+            msg.pose.position.x, msg.pose.position.y = (float(g) for g in self.world.goals[i])
+            msg.pose.orientation.w = 1.0
+            pub.publish(msg)
+
+    def publish_state(self) -> None:
+        w = self.world
+        t = w.time
+        clock = Clock()
+        clock.clock.sec = int(math.floor(t + 1e-9))
+        clock.clock.nanosec = int(round((t - clock.clock.sec) * 1e9)) % 1_000_000_000
+        outbox = self.outbox = [(self.clock_pub, clock)]
+        obs = w.observe()
+        spec = w.lidar_specs[0]
+        a0, inc, _ = beam_layout(spec)
+        ranges = obs.scans.astype(np.float32)
+        if self.cfg.no_return == "inf":
+            ranges[obs.scans >= spec.range_max] = np.inf
+        var_p = self.world.params.noise.position_m ** 2 / 3.0 if self.cfg.noise else 1e-6
+        var_v = self.world.params.noise.velocity_mps ** 2 / 3.0 if self.cfg.noise else 1e-6
+        for i, ns in enumerate(self.ns):
+            scan = LaserScan()
+            scan.header.frame_id = f"{ns}/base_link"
+            stamp(scan.header, t)
+            scan.angle_min, scan.angle_increment = float(a0), float(inc)
+            scan.angle_max = float(a0 + inc * (spec.beams - 1))
+            scan.scan_time = float(w.dt)
+            scan.range_min, scan.range_max = float(spec.range_min), float(spec.range_max)
+            scan.ranges = array.array("f", ranges[i].tobytes())
+            outbox.append((self.scan_pubs[i], scan))
+            outbox.append((self.odom_pubs[i], self.odometry(ns, f"{ns}/odom", t, obs.poses[i],
+                                                            obs.velocities[i], var_p, var_v)))
+            if self.gt_pubs:
+                outbox.append((self.gt_pubs[i], self.odometry(ns, "map", t, w.poses[i],
+                                                              w.velocities[i], 0.0, 0.0)))
+        self.pending = {i for i in range(w.n) if w.status[i] == ACTIVE}
+        self.step_published_wall = time.monotonic()
+        self.send(self.outbox)
+
+    def send(self, outbox: list) -> None:
+        for pub, msg in outbox:
+            pub.publish(msg)
+        self.last_send_wall = time.monotonic()
+
+    @staticmethod
+    def odometry(ns: str, frame: str, t: float, pose: np.ndarray, vel: np.ndarray,
+                 var_p: float, var_v: float) -> Odometry:
+        msg = Odometry()
+        msg.header.frame_id = frame
+        msg.child_frame_id = f"{ns}/base_link"
+        stamp(msg.header, t)
+        msg.pose.pose.position.x, msg.pose.pose.position.y = float(pose[0]), float(pose[1])
+        yaw_quaternion(msg.pose.pose.orientation, float(pose[2]))
+        msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(vel[0]), float(vel[1])
+        cov = [0.0] * 36
+        cov[0] = cov[7] = var_p
+        cov[35] = 1e-4
+        msg.pose.covariance = cov
+        tcov = [0.0] * 36
+        tcov[0] = tcov[35] = var_v
+        msg.twist.covariance = tcov
+        return msg
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv)
+    node = None
+    code = 0
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except ConfigError as e:
+        print(f"sim_node: error: {e}", file=sys.stderr)
+        code = 2
+    except SystemExit as e:
+        code = int(e.code or 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

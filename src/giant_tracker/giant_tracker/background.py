@@ -1,0 +1,199 @@
+"""The static background a scan is compared with: a known occupancy grid or static returns
+accumulated over time, plus the ICP test that decides whether a cluster is background.
+
+Both kinds answer one question, :meth:`nearest`: for each world point, the distance to the
+nearest static surface and that surface point (the ICP correspondence). For a map this is a
+precomputed distance transform, so a scan costs one array lookup; without a map, a rolling
+grid of decayed hit counts is searched in a small neighbourhood.
+
+The coarse static/dynamic decision of Wang, Posner and Newman (IJRR 2015) aligns a cluster
+with the background by ICP with outlier rejection: a piece of wall seen through a slightly
+wrong ego pose does not sit on the map, but a small rigid correction puts it there, whereas
+no small correction makes a robot's arc coincide with the map.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.ndimage import distance_transform_edt
+
+
+class MapBackground:
+    """A static occupancy grid (ROS OccupancyGrid layout: row 0 at ``origin[1]``).
+
+    data: (H, W) occupancy in [0, 100] (-1 unknown); cells >= ``occupied_threshold`` are
+    static. resolution: metres per cell. origin: world (x, y) of the corner of cell (0, 0).
+    """
+
+    def __init__(self, data: np.ndarray, resolution: float, origin: tuple[float, float],
+                 occupied_threshold: int = 50) -> None:
+        grid = np.asarray(data)
+        if grid.ndim != 2 or grid.size == 0:
+            raise ValueError(f"map data: must be a non-empty 2-D array, got shape {grid.shape}")
+        if not (math.isfinite(resolution) and resolution > 0.0):
+            raise ValueError(f"map resolution: must be > 0, got {resolution}")
+        org = np.asarray(origin, dtype=float).reshape(-1)
+        if org.size < 2 or not np.all(np.isfinite(org[:2])):
+            raise ValueError(f"map origin: must be finite (x, y), got {origin}")
+        self.resolution = float(resolution)
+        self.origin = org[:2].copy()
+        self.shape = grid.shape
+        occ = grid >= occupied_threshold
+        self.empty = not occ.any()
+        if self.empty:
+            self._corr = None
+            return
+        _, (iy, ix) = distance_transform_edt(~occ, return_indices=True)
+        # World coordinates of the centre of the nearest occupied cell, per cell.
+        self._corr = np.stack([self.origin[0] + (ix + 0.5) * self.resolution,
+                               self.origin[1] + (iy + 0.5) * self.resolution], axis=-1)
+
+    def nearest(self, xy: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(distance to the nearest occupied cell's surface (M,), its centre (M, 2)).
+
+        A point outside the grid uses the correspondence of the border cell nearest to it
+        (maps often end right at their outer walls, and noise puts returns beyond them); a
+        map without occupied cells gives inf and NaN.
+        """
+        m = len(xy)
+        if self.empty or m == 0:
+            return np.full(m, np.inf), np.full((m, 2), np.nan)
+        ij = np.floor((xy - self.origin) / self.resolution).astype(np.int64)
+        h, w = self.shape
+        corr = self._corr[np.clip(ij[:, 1], 0, h - 1), np.clip(ij[:, 0], 0, w - 1)]
+        # Distance to the cell's surface rather than its centre: cells have a size.
+        dist = np.maximum(np.linalg.norm(xy - corr, axis=1) - 0.5 * self.resolution, 0.0)
+        return dist, corr
+
+
+class AccumulatedBackground:
+    """Static returns accumulated without a map, in a rolling square grid.
+
+    Each cell holds a hit count that halves every ``half_life_s``; a cell whose decayed
+    count reaches ``min_hits`` is static. The grid (``size_m`` a side) is re-centred on the
+    robot when it nears an edge, so memory stays bounded however far the robot drives.
+    """
+
+    _NEIGHBOURHOOD = 2  # cells searched either side of a point's cell
+
+    def __init__(self, resolution: float, min_hits: float, half_life_s: float,
+                 size_m: float) -> None:
+        self.resolution = resolution
+        self.min_hits = min_hits
+        self.decay = math.log(2.0) / half_life_s
+        self.n = max(int(math.ceil(size_m / resolution)), 8)
+        self.hits = np.zeros((self.n, self.n), dtype=np.float32)
+        self.stamp = np.zeros((self.n, self.n), dtype=np.float64)
+        self.origin: np.ndarray | None = None
+        k = np.arange(-self._NEIGHBOURHOOD, self._NEIGHBOURHOOD + 1)
+        self._offsets = np.stack(np.meshgrid(k, k, indexing="ij"), -1).reshape(-1, 2)
+
+    def clear(self) -> None:
+        """Forget everything (after an odometry reset the old frame is meaningless)."""
+        self.hits[:] = 0.0
+        self.origin = None
+
+    def recentre(self, centre: np.ndarray) -> None:
+        """Make sure ``centre`` lies in the middle half of the grid, shifting it if needed."""
+        half = 0.5 * self.n * self.resolution
+        if self.origin is None:
+            self.origin = np.floor((centre - half) / self.resolution) * self.resolution
+            return
+        rel = (centre - self.origin) / self.resolution
+        if np.all(rel > 0.25 * self.n) and np.all(rel < 0.75 * self.n):
+            return
+        new = np.floor((centre - half) / self.resolution) * self.resolution
+        shift = np.round((self.origin - new) / self.resolution).astype(int)
+        hits = np.zeros_like(self.hits)
+        stamp = np.zeros_like(self.stamp)
+        sx, sy = shift
+        src_x = slice(max(0, -sx), min(self.n, self.n - sx))
+        dst_x = slice(max(0, sx), min(self.n, self.n + sx))
+        src_y = slice(max(0, -sy), min(self.n, self.n - sy))
+        dst_y = slice(max(0, sy), min(self.n, self.n + sy))
+        hits[dst_x, dst_y] = self.hits[src_x, src_y]
+        stamp[dst_x, dst_y] = self.stamp[src_x, src_y]
+        self.hits, self.stamp, self.origin = hits, stamp, new
+
+    def _cells(self, xy: np.ndarray) -> np.ndarray:
+        return np.floor((xy - self.origin) / self.resolution).astype(np.int64)
+
+    def add(self, xy: np.ndarray, t: float) -> None:
+        """Count one hit (per scan) in the cell of every point."""
+        if self.origin is None or len(xy) == 0:
+            return
+        ij = self._cells(xy)
+        ok = np.all((ij >= 0) & (ij < self.n), axis=1)
+        flat = np.unique(ij[ok, 0] * self.n + ij[ok, 1])
+        i, j = np.divmod(flat, self.n)
+        self.hits[i, j] = self.hits[i, j] * np.exp(-self.decay * (t - self.stamp[i, j])) + 1.0
+        self.stamp[i, j] = t
+
+    def nearest(self, xy: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(distance to the nearest static cell's surface, its centre); inf/NaN beyond two
+        cells."""
+        m = len(xy)
+        dist = np.full(m, np.inf)
+        corr = np.full((m, 2), np.nan)
+        if self.origin is None or m == 0:
+            return dist, corr
+        ij = self._cells(xy)[:, None, :] + self._offsets[None]
+        ok = np.all((ij >= 0) & (ij < self.n), axis=2)
+        ijc = np.clip(ij, 0, self.n - 1)
+        h = self.hits[ijc[..., 0], ijc[..., 1]] * np.exp(
+            -self.decay * (t - self.stamp[ijc[..., 0], ijc[..., 1]]))
+        static = ok & (h >= self.min_hits)
+        centres = self.origin + (ij + 0.5) * self.resolution
+        d = np.where(static, np.linalg.norm(xy[:, None, :] - centres, axis=2), np.inf)
+        k = np.argmin(d, axis=1)
+        rows = np.arange(m)
+        best = d[rows, k]
+        found = np.isfinite(best)
+        dist[found] = np.maximum(best[found] - 0.5 * self.resolution, 0.0)
+        corr[found] = centres[rows[found], k[found]]
+        return dist, corr
+
+
+def rigid_fit(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray]:
+    """Least-squares rotation angle and translation taking ``src`` (K, 2) onto ``dst``."""
+    cs, cd = src.mean(axis=0), dst.mean(axis=0)
+    a, b = src - cs, dst - cd
+    ang = math.atan2(float(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])),
+                     float(np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])))
+    c, s = math.cos(ang), math.sin(ang)
+    rot = np.array([[c, -s], [s, c]])
+    return ang, cd - rot @ cs
+
+
+def icp_static_fraction(points: np.ndarray, background: MapBackground | AccumulatedBackground,
+                        tol: np.ndarray, t: float, iterations: int, max_shift_m: float,
+                        max_rot_rad: float, inlier_m: float) -> float:
+    """Share of a cluster's points on the background after aligning it by ICP.
+
+    Correspondences further than ``inlier_m`` are outliers and take no part in a fit; an
+    alignment that needs more than ``max_shift_m`` (of the cluster centroid) or
+    ``max_rot_rad`` is not accepted, since the ego pose is never that wrong -- the share
+    before that step is returned.
+    """
+    cur = points
+    centroid = points.mean(axis=0)
+    dist, corr = background.nearest(cur, t)
+    best = float(np.mean(dist <= tol))
+    total_rot = 0.0
+    for _ in range(iterations):
+        inl = dist < inlier_m
+        if inl.sum() < 2 or best >= 1.0:
+            break
+        ang, tr = rigid_fit(cur[inl], corr[inl])
+        c, s = math.cos(ang), math.sin(ang)
+        nxt = cur @ np.array([[c, s], [-s, c]]) + tr
+        total_rot += ang
+        if (abs(total_rot) > max_rot_rad
+                or np.linalg.norm(nxt.mean(axis=0) - centroid) > max_shift_m):
+            break
+        cur = nxt
+        dist, corr = background.nearest(cur, t)
+        best = max(best, float(np.mean(dist <= tol)))
+    return best

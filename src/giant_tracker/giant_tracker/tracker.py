@@ -1,0 +1,339 @@
+"""The detection-and-tracking pipeline of one robot: scan + odometry in, dynamic tracks out.
+
+Per scan:
+
+1. ego pose: odometry pose fused with its twist (:mod:`.ego`); a jump clears everything;
+2. returns -> world points (:mod:`.scan`);
+3. static background (:mod:`.background`): returns on the map (or on the accumulated static
+   returns when there is no map) are removed, with a tolerance that grows with range;
+4. the remaining returns are clustered (:mod:`.segmentation`); a cluster lying near the
+   background is aligned to it by ICP and dropped if it then sits on it (coarse level);
+   clusters wider than ``max_extent_m`` are structure, never objects;
+5. tracks (:mod:`.kalman`) are predicted and assigned clusters optimally inside a
+   Mahalanobis gate (:mod:`.association`);
+6. life cycle (fine level, spatio-temporal consistency): a track is born -- published --
+   after ``confirm_hits`` associated scans, and, without a map (or when asked), only once it
+   has moved ``min_displacement_m``, so nothing static is ever published; it dies when
+   unseen for a timeout.
+
+Published per track: stable id, the cluster's return closest to the robot, the world
+velocity and turn rate, the same velocity in the robot frame, range/bearing of the closest
+point, age since birth and position/velocity standard deviations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kalman
+from .association import associate
+from .background import AccumulatedBackground, MapBackground, icp_static_fraction
+from .ego import EgoFilter, wrap
+from .params import TrackerParams, load_params
+from .scan import Scan, ScanPoints, scan_to_world
+from .segmentation import Clusters, cluster_features, segment
+
+
+@dataclass
+class Track:
+    """Internal state of one track (tentative until confirmed)."""
+
+    id: int
+    x: np.ndarray
+    P: np.ndarray
+    first_t: float
+    last_t: float
+    first_pos: np.ndarray
+    hits: int = 1
+    confirmed: bool = False
+    born_t: float = math.nan
+    max_disp: float = 0.0
+    closest_offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+@dataclass(frozen=True)
+class TrackOutput:
+    """One published dynamic track.
+
+    point: the cluster's return closest to the robot (world frame; while the track coasts
+    unseen, its last shape offset moved with the track); centre: the filtered object centre;
+    velocity: world-frame linear velocity (m/s); omega: turn rate (rad/s); velocity_robot:
+    the velocity expressed in the robot's axes; range_m / bearing_rad: the closest point in
+    polar coordinates relative to the robot; age_s: time since birth (confirmation);
+    pos_std / vel_std: sqrt of the mean diagonal of the position / velocity covariance;
+    coasting: not seen in this scan.
+    """
+
+    id: int
+    point: np.ndarray
+    centre: np.ndarray
+    velocity: np.ndarray
+    omega: float
+    velocity_robot: np.ndarray
+    range_m: float
+    bearing_rad: float
+    age_s: float
+    pos_std: float
+    vel_std: float
+    coasting: bool
+
+
+@dataclass
+class StepResult:
+    """What one scan produced: published tracks, the ego pose used and some counts."""
+
+    tracks: list[TrackOutput]
+    ego_pose: np.ndarray
+    reset: str = ""
+    n_points: int = 0
+    n_static_points: int = 0
+    n_clusters: int = 0
+
+
+class Tracker:
+    """Detection and tracking of dynamic clusters for one robot (no ROS, no simulator)."""
+
+    def __init__(self, params: TrackerParams | None = None) -> None:
+        self.p = params or load_params()
+        self.ego = EgoFilter(self.p.ego, self.p.sensor)
+        self.map: MapBackground | None = None
+        b = self.p.background
+        self.accum = AccumulatedBackground(b.accum_resolution_m, b.accum_min_hits,
+                                           b.accum_half_life_s, b.accum_grid_m)
+        self.tracks: list[Track] = []
+        self.next_id = 1
+        self.t: float | None = None
+
+    # -- configuration -------------------------------------------------------------------
+    def set_map(self, data: np.ndarray, resolution: float, origin: tuple[float, float]) -> None:
+        """Use a static occupancy grid as background (ROS layout, row 0 at origin y)."""
+        self.map = MapBackground(data, resolution, origin, self.p.background.occupied_threshold)
+
+    def clear_map(self) -> None:
+        """Fall back to accumulating static returns."""
+        self.map = None
+
+    def reset(self) -> None:
+        """Forget tracks, ego pose and accumulated background (ids keep increasing)."""
+        self.tracks = []
+        self.ego.reset()
+        self.accum.clear()
+        self.t = None
+
+    @property
+    def uses_map(self) -> bool:
+        return self.map is not None
+
+    # -- the pipeline --------------------------------------------------------------------
+    def step(self, t: float, scan: Scan, pose: np.ndarray, twist: np.ndarray | None = None
+             ) -> StepResult:
+        """Process one scan taken at time ``t`` (s) from odometry ``pose`` (x, y, heading in
+        the odometry frame) with odometry ``twist`` (v, w in the base frame) if known."""
+        pose = np.asarray(pose, dtype=float)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"pose: must be 3 finite numbers (x, y, heading), got {pose}")
+        if twist is not None:
+            twist = np.asarray(twist, dtype=float)
+            if twist.shape != (2,) or not np.all(np.isfinite(twist)):
+                twist = None
+        ego, Pego, why = self.ego.update(t, pose, twist)
+        if why:
+            self.tracks = []
+            self.accum.clear()
+            self.t = None
+        dt = 0.0 if self.t is None else t - self.t
+        self.t = t
+
+        sp = self.p.scan
+        pts = scan_to_world(scan, ego, sp.max_range_m, sp.no_return_margin_m)
+        background = self.map if self.map is not None else self.accum
+        if self.map is None:
+            self.accum.recentre(ego[:2])
+
+        # Predict first: without a map, returns near a confirmed track stay dynamic.
+        if self.tracks:
+            X = np.stack([tr.x for tr in self.tracks])
+            P = np.stack([tr.P for tr in self.tracks])
+            X, P = kalman.predict(X, P, dt, self.p.kalman)
+        else:
+            X, P = np.zeros((0, kalman.NX)), np.zeros((0, kalman.NX, kalman.NX))
+
+        b = self.p.background
+        dist, _ = background.nearest(pts.xy, t)
+        tol = b.point_tol_m + b.point_tol_range_frac * pts.rng
+        static = dist <= tol
+        if self.map is None and len(self.tracks) and static.any():
+            conf = np.array([tr.confirmed for tr in self.tracks])
+            if conf.any():
+                near = np.linalg.norm(pts.xy[:, None, :] - X[None, conf, :2], axis=2)
+                static &= ~np.any(near < self.p.sensor.robot_radius + 0.1, axis=1)
+
+        objects, clusters, structure = self._objects(pts, static, dist, tol, background, t,
+                                                     scan)
+        z, R = self._measurements(clusters, Pego, scan.angle_increment)
+        X, P, matched = self._associate_update(X, P, z, R, clusters, t)
+        assoc_tracks = list(self.tracks)
+        self._births(z, R, clusters, matched, t)
+        self._prune(t)
+        if self.map is None:
+            self._accumulate(pts, static, objects, structure, clusters, matched, assoc_tracks, t)
+        out = self._outputs(ego, t)
+        return StepResult(out, ego, why, len(pts), int(static.sum()), len(clusters))
+
+    def _objects(self, pts: ScanPoints, static: np.ndarray, dist: np.ndarray, tol: np.ndarray,
+                 background: MapBackground | AccumulatedBackground, t: float, scan: Scan
+                 ) -> tuple[ScanPoints, Clusters, np.ndarray]:
+        """Cluster the non-static returns and keep the clusters that may be objects.
+
+        Returns the object points (re-ordered into runs), their clusters and a mask over
+        ``pts`` of returns judged structure (background by ICP, or too wide).
+        """
+        seg, b = self.p.segmentation, self.p.background
+        keep = np.flatnonzero(~static)
+        sub = ScanPoints(pts.xy[keep], pts.beam[keep], pts.rng[keep], pts.dir[keep], pts.origin)
+        sub_dist, sub_tol = dist[keep], tol[keep]
+        seg_pts, starts, order = segment(sub, len(scan.ranges), scan.full_circle, seg.gap_m,
+                                         seg.gap_range_frac)
+        structure = np.zeros(len(pts), dtype=bool)
+        if len(starts) == 0:
+            return seg_pts, cluster_features(seg_pts, starts, 0.0), structure
+        src = keep[order]  # index into ``pts`` of every re-ordered point
+        d_ord, tol_ord = sub_dist[order], sub_tol[order]
+        count = np.diff(np.append(starts, len(seg_pts)))
+        good = np.ones(len(starts), dtype=bool)
+        # Coarse level: a cluster lying near the background is tested by ICP.
+        near_bg = np.minimum.reduceat(d_ord < b.icp_inlier_m, starts) if len(starts) else []
+        for c in np.flatnonzero(near_bg):
+            s, e = starts[c], starts[c] + count[c]
+            frac = icp_static_fraction(seg_pts.xy[s:e], background, tol_ord[s:e], t,
+                                       b.icp_iterations, b.icp_max_shift_m, b.icp_max_rot_rad,
+                                       b.icp_inlier_m)
+            if frac >= b.static_fraction:
+                good[c] = False
+        feats = cluster_features(seg_pts, starts, self.p.sensor.robot_radius
+                                 if seg.disc_centre else 0.0)
+        wide = feats.extent > seg.max_extent_m
+        for c in np.flatnonzero(~good | wide):
+            structure[src[starts[c]:starts[c] + count[c]]] = True
+        good &= ~wide & (count >= seg.min_points)
+        return seg_pts, _select(feats, good), structure
+
+    def _measurements(self, cl: Clusters, Pego: np.ndarray, inc: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Cluster centres and their covariances: range noise along the beam, beam spacing
+        across it, plus the ego pose's position and heading uncertainty."""
+        n = len(cl)
+        if n == 0:
+            return np.zeros((0, 2)), np.zeros((0, 2, 2))
+        floor2 = self.p.kalman.meas_floor_m ** 2
+        s_along = (self.p.sensor.lidar_sigma_frac * cl.rng) ** 2 / cl.count + floor2
+        s_across = (cl.rng * inc) ** 2 / 12.0 + floor2 + Pego[2, 2] * cl.rng ** 2
+        u = cl.bearing
+        v = np.stack([-u[:, 1], u[:, 0]], axis=1)
+        R = (s_along[:, None, None] * u[:, :, None] * u[:, None, :]
+             + s_across[:, None, None] * v[:, :, None] * v[:, None, :])
+        return cl.centre.copy(), R + Pego[None, :2, :2]
+
+    def _associate_update(self, X: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
+                          cl: Clusters, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Assign clusters to the predicted tracks and update the matched ones.
+
+        Returns the new states, covariances and, per cluster, the index of its track (-1)."""
+        matched = np.full(len(z), -1, dtype=np.int64)
+        if len(self.tracks) and len(z):
+            d2 = kalman.mahalanobis2(X, P, z, R)
+            dist = np.linalg.norm(X[:, None, :2] - z[None], axis=2)
+            a = self.p.association
+            pairs, _, _ = associate(d2, dist, a.gate_chi2, a.gate_max_m)
+            if len(pairs):
+                ti, mi = pairs[:, 0], pairs[:, 1]
+                X[ti], P[ti] = kalman.update(X[ti], P[ti], z[mi], R[mi])
+                matched[mi] = ti
+                for k, m in zip(ti.tolist(), mi.tolist(), strict=True):
+                    tr = self.tracks[k]
+                    tr.hits += 1
+                    tr.last_t = t
+                    tr.closest_offset = cl.closest[m] - z[m]
+        for k, tr in enumerate(self.tracks):
+            tr.x, tr.P = X[k], P[k]
+            tr.max_disp = max(tr.max_disp, float(np.linalg.norm(X[k, :2] - tr.first_pos)))
+            if not tr.confirmed and tr.hits >= self.p.lifecycle.confirm_hits and (
+                    tr.last_t == t) and self._moved_enough(tr):
+                tr.confirmed = True
+                tr.born_t = t
+        return X, P, matched
+
+    def _moved_enough(self, tr: Track) -> bool:
+        lc = self.p.lifecycle
+        if self.map is not None and not lc.require_motion_with_map:
+            return True
+        return tr.max_disp >= lc.min_displacement_m
+
+    def _births(self, z: np.ndarray, R: np.ndarray, cl: Clusters, matched: np.ndarray,
+                t: float) -> None:
+        new = np.flatnonzero((matched < 0) & (cl.count >= self.p.segmentation.min_points_birth))
+        if len(new) == 0:
+            return
+        X0, P0 = kalman.initial(z[new], R[new], self.p.kalman)
+        for j, m in enumerate(new.tolist()):
+            tr = Track(self.next_id, X0[j], P0[j], t, t, z[m].copy(),
+                       closest_offset=cl.closest[m] - z[m])
+            self.next_id += 1
+            if self.p.lifecycle.confirm_hits <= 1 and self._moved_enough(tr):
+                tr.confirmed, tr.born_t = True, t
+            self.tracks.append(tr)
+
+    def _prune(self, t: float) -> None:
+        lc = self.p.lifecycle
+        self.tracks = [tr for tr in self.tracks if t - tr.last_t <= (
+            lc.confirmed_timeout_s if tr.confirmed else lc.tentative_timeout_s)]
+
+    def _accumulate(self, pts: ScanPoints, static: np.ndarray, objects: ScanPoints,
+                    structure: np.ndarray, cl: Clusters, matched: np.ndarray,
+                    assoc_tracks: list[Track], t: float) -> None:
+        """Without a map, learn the static background from this scan.
+
+        Accumulated: returns already static, structure, and objects that a tentative track
+        has followed for a while without it moving (a stationary obstacle). Never: returns
+        of confirmed (moving) tracks or of clusters just seen for the first time.
+        """
+        add = [pts.xy[static | structure]]
+        lc = self.p.lifecycle
+        for c in np.flatnonzero(matched >= 0).tolist():
+            tr = assoc_tracks[int(matched[c])]
+            if tr.confirmed:
+                continue
+            if t - tr.first_t >= 1.0 and tr.max_disp < 0.5 * lc.min_displacement_m:
+                s = cl.starts[c]
+                add.append(objects.xy[s:s + cl.count[c]])
+        self.accum.add(np.concatenate(add), t)
+
+    def _outputs(self, ego: np.ndarray, t: float) -> list[TrackOutput]:
+        out = []
+        c, s = math.cos(ego[2]), math.sin(ego[2])
+        for tr in self.tracks:
+            if not tr.confirmed or t - tr.last_t > self.p.lifecycle.output_max_coast_s:
+                continue
+            centre = tr.x[:2].copy()
+            point = centre + tr.closest_offset
+            rel = point - ego[:2]
+            vel = tr.x[2:4].copy()
+            out.append(TrackOutput(
+                id=tr.id, point=point, centre=centre, velocity=vel, omega=float(tr.x[4]),
+                velocity_robot=np.array([c * vel[0] + s * vel[1], -s * vel[0] + c * vel[1]]),
+                range_m=float(np.hypot(*rel)),
+                bearing_rad=wrap(math.atan2(rel[1], rel[0]) - ego[2]),
+                age_s=t - tr.born_t,
+                pos_std=math.sqrt(max(0.5 * (tr.P[0, 0] + tr.P[1, 1]), 0.0)),
+                vel_std=math.sqrt(max(0.5 * (tr.P[2, 2] + tr.P[3, 3]), 0.0)),
+                coasting=tr.last_t != t))
+        return out
+
+
+def _select(cl: Clusters, keep: np.ndarray) -> Clusters:
+    """The clusters where ``keep`` is true (start indices still refer to the same points)."""
+    return Clusters(cl.starts[keep], cl.count[keep], cl.centroid[keep], cl.centre[keep],
+                    cl.closest[keep], cl.extent[keep], cl.rng[keep], cl.bearing[keep])

@@ -1,0 +1,39 @@
+"""The batched trainer worlds reproduce the pymunk World exactly."""
+
+import numpy as np
+import pytest
+from giant_sim.batch import BatchWorld
+from giant_sim.scenarios import load_scenario
+from giant_sim.world import World
+
+
+@pytest.mark.parametrize("name", ["random", "circle", "plus", "doorway", "room", "hallway"])
+def test_parity_with_world(name):
+    scs = [load_scenario(name, agents=8, seed=s) for s in (0, 1)]
+    worlds = [World(s) for s in scs]
+    batch = BatchWorld(scs)
+    rng = np.random.default_rng(7)
+    for _ in range(80):
+        cmds = np.stack([rng.uniform(0, 1, (2, 8)), rng.uniform(-1, 1, (2, 8))], axis=-1)
+        for k, w in enumerate(worlds):
+            w.step(cmds[k])
+        batch.step(cmds)
+        scans = batch.scan()
+        for k, w in enumerate(worlds):
+            np.testing.assert_array_equal(w.status, batch.status[k])
+            np.testing.assert_allclose(w.poses, batch.poses[k], atol=1e-9)
+            np.testing.assert_allclose(w.scan(), scans[k], atol=1e-6)
+            np.testing.assert_array_equal(np.isnan(w.event_time), np.isnan(batch.event_time[k]))
+            np.testing.assert_allclose(w.event_time, batch.event_time[k], atol=1e-9)
+    # Random driving must have produced events for the comparison to mean something.
+    assert np.any(batch.status != 0)
+
+
+def test_padding_mixed_robot_counts():
+    scs = [load_scenario("plus", agents=4, seed=0), load_scenario("random", agents=10, seed=0)]
+    b = BatchWorld(scs)
+    assert b.poses.shape == (2, 10, 3)
+    assert b.exists[0].sum() == 4
+    s = b.scan()
+    np.testing.assert_allclose(s[0, :4], World(scs[0]).scan(), atol=1e-9)
+    assert np.all(s[0, 4:] == b.params.lidar.range_max)
