@@ -41,3 +41,15 @@ def test_demo_bad_input_writes_nothing(tmp_path):
     assert r.returncode == 2
     assert "unknown scenario 'moon'" in r.stderr and "circle_eval" in r.stderr
     assert not out.exists()
+
+
+def test_bench_sim_section_prints_json():
+    r = subprocess.run([executable("giant_bench"), "sim"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    sim = json.loads(r.stdout)["sim"]
+    assert set(sim) == {"step_ms_40_circle", "step_ms_40_random", "batch_robot_steps_per_s"}
+    assert all(v > 0 for v in sim.values())
+    bad = subprocess.run([executable("giant_bench"), "nosuch"], capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and "available" in bad.stderr

@@ -102,10 +102,10 @@ def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray) -> np.ndarr
 
     Exact, not sampled: for every grid column a segment crosses, the range of rows it spans in
     that column is computed and checked with the per-column prefix sums of blocked cells (one
-    vectorised pass for all segments). Cells touched only at a boundary count as crossed, which
-    is conservative and matches the search's "no corner cutting" rule: a diagonal step between
-    two free cells that share a corner with a blocked cell is reported as not clear. Segments
-    leaving the grid are not clear.
+    vectorised pass for all segments). Cells are closed squares: one touched only at an edge or
+    a corner counts as crossed, which is conservative and matches the search's "no corner
+    cutting" rule (a diagonal step past a blocked corner cell is not clear). Segments touching
+    the outside of the grid are not clear.
     """
     a = np.broadcast_to(np.asarray(a, dtype=float), np.shape(b))
     b = np.asarray(b, dtype=float)
@@ -118,7 +118,8 @@ def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray) -> np.ndarr
     vl = np.where(swap, b[:, 1], a[:, 1])
     ur = np.where(swap, a[:, 0], b[:, 0])
     vr = np.where(swap, a[:, 1], b[:, 1])
-    c_lo = np.floor(ul).astype(np.int64)
+    # closed cells: a coordinate exactly on a grid line touches the cells on both sides
+    c_lo = (np.ceil(ul) - 1).astype(np.int64)
     c_hi = np.floor(ur).astype(np.int64)
     n = c_hi - c_lo + 1
     seg = np.repeat(np.arange(m), n)
@@ -132,7 +133,7 @@ def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray) -> np.ndarr
     ub = np.minimum(ur[seg], col + 1)
     va = vl[seg] + (ua - ul[seg]) * slope[seg]
     vb = np.where(vertical[seg], vr[seg], vl[seg] + (ub - ul[seg]) * slope[seg])
-    r_lo = np.floor(np.minimum(va, vb)).astype(np.int64)
+    r_lo = (np.ceil(np.minimum(va, vb)) - 1).astype(np.int64)
     r_hi = np.floor(np.maximum(va, vb)).astype(np.int64)
 
     outside = (col < 0) | (col >= W) | (r_lo < 0) | (r_hi >= H)

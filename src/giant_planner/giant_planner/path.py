@@ -90,3 +90,33 @@ def resample(points: np.ndarray, spacing: float) -> np.ndarray:
     out = np.column_stack([x, y])
     out[-1] = points[-1]
     return out
+
+
+def resample_clear(grid: InflatedGrid, points: np.ndarray, spacing: float) -> np.ndarray:
+    """:func:`resample` in grid units, keeping the corners that a chord would cut.
+
+    Joining evenly spaced points cuts the polyline's corners; where the chord between two
+    neighbouring points is not clear of blocked cells, the polyline's vertices between them
+    are kept as extra points, so the point-to-point path is as safe as the planned polyline.
+    Elsewhere the spacing is exactly ``spacing`` of arc length.
+    """
+    points = dedupe(np.asarray(points, dtype=float))
+    out = resample(points, spacing)
+    if len(points) < 3 or len(out) < 2:
+        return out
+    s_vertex = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    s_sample = np.append(spacing * np.arange(len(out) - 1), s_vertex[-1])
+    inner = np.arange(1, len(points) - 1)
+    # chord index k for each inner vertex: s_sample[k] < s_vertex <= s_sample[k+1]
+    k = np.searchsorted(s_sample, s_vertex[inner], side="left") - 1
+    on_sample = np.isclose(s_vertex[inner], s_sample[k + 1], rtol=0.0, atol=1e-12)
+    chords = np.unique(k[~on_sample])
+    if chords.size == 0:
+        return out
+    bad = chords[~segments_clear(grid, out[chords], out[chords + 1])]
+    if bad.size == 0:
+        return out
+    keep = inner[np.isin(k, bad) & ~on_sample]
+    s_all = np.concatenate([s_sample, s_vertex[keep]])
+    order = np.argsort(s_all, kind="stable")
+    return np.vstack([out, points[keep]])[order]

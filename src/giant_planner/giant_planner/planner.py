@@ -25,7 +25,7 @@ from .errors import PlanErrorCode, PlanningError
 from .grid import OccupancyMap, obstacle_mask
 from .inflation import InflatedGrid, inflate
 from .params import PlannerParams, load_params
-from .path import polyline_length, resample, shortcut, turning_points
+from .path import polyline_length, resample_clear, shortcut, turning_points
 
 
 @dataclass(frozen=True)
@@ -98,8 +98,13 @@ class GlobalPlanner:
         poly = turning_points(np.vstack([s_uv, centres, g_uv]))
         if p.shortcut:
             poly = shortcut(grid, poly)
-        world = grid.spec.to_world(poly)
-        points = resample(world, p.path_spacing)
+        spacing_cells = p.path_spacing / grid.spec.resolution
+        points = grid.spec.to_world(resample_clear(grid, poly, spacing_cells))
+        # exact end points (grid units round-trip to within 1 ulp; callers compare to the goal)
+        if not s_snapped:
+            points[0] = (float(start[0]), float(start[1]))
+        if not g_snapped:
+            points[-1] = (float(goal[0]), float(goal[1]))
 
         elapsed = time.perf_counter() - t0
         if p.max_planning_time > 0.0 and elapsed > p.max_planning_time:
@@ -109,7 +114,7 @@ class GlobalPlanner:
                 PlanErrorCode.TIMEOUT,
                 f"planning from cell {s_cell} to cell {g_cell} took {elapsed * 1e3:.1f} ms, "
                 f"more than search.max_planning_time = {p.max_planning_time * 1e3:.1f} ms")
-        sw, gw = world[0], world[-1]
+        sw, gw = points[0], points[-1]
         return Plan(points, polyline_length(points), cells, (float(sw[0]), float(sw[1])),
                     (float(gw[0]), float(gw[1])), s_snapped, g_snapped, elapsed)
 

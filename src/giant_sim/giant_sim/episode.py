@@ -35,9 +35,10 @@ class EpisodeRecord:
             "success_rate": float(np.mean(self.status == ARRIVED)),
             "collision_rate": float(np.mean(self.status == COLLIDED)),
             "stuck_rate": float(np.mean(self.status == ACTIVE)),
-            "mean_arrival_time_s": (float(np.nanmean(self.event_time[self.status == ARRIVED]))
-                                    if np.any(self.status == ARRIVED) else None),
-            "episode_time_s": float(self.time),
+            "mean_arrival_time_s": (
+                round(float(np.nanmean(self.event_time[self.status == ARRIVED])), 3)
+                if np.any(self.status == ARRIVED) else None),
+            "episode_time_s": round(float(self.time), 3),
         }
 
 
