@@ -16,7 +16,7 @@ tracker_node:
       no_return_margin_m: 0.01     # returns within this of range_max are "no return" (sim convention)
     ego:                           # the robot's own pose, fused from odometry pose + twist
       filter: true                 # smooth the odometry pose with its twist (sim pose noise is i.i.d.)
-      heading_sigma_rad: 0.01      # assumed noise of the odometry heading (the sim adds none)
+      heading_sigma_rad: 0.002     # assumed noise of the odometry heading (the sim adds none)
       jump_m: 0.8                  # pose innovation above this = teleport/reset: tracks are cleared
       jump_rad: 0.8                # heading innovation above this = reset as well
       max_gap_s: 1.0               # a pause between scans longer than this resets the tracker
@@ -40,9 +40,13 @@ tracker_node:
       accum_min_hits: 4.0          # decayed hit count from which an accumulated cell is static
       accum_half_life_s: 20.0      # half-life of accumulated hits
       accum_grid_m: 40.0           # side of the square accumulation window (re-centred on demand)
-    kalman:                        # coordinated-turn model: x, y, vx, vy, omega
-      accel_sigma: 0.6             # m/s^2, white-noise acceleration of tracked objects
-      omega_accel_sigma: 0.5       # rad/s^2, white-noise angular acceleration
+    kalman:                        # IMM of two coordinated-turn filters (x, y, vx, vy, omega)
+      accel_sigma: 0.3             # m/s^2, white-noise acceleration of the steady mode
+      omega_accel_sigma: 0.2       # rad/s^2, white-noise angular acceleration, steady mode
+      manoeuvre_accel_sigma: 4.0   # m/s^2, the same for the manoeuvre mode (brake, start)
+      manoeuvre_omega_accel_sigma: 1.0  # rad/s^2, manoeuvre mode
+      p_manoeuvre_start: 0.05      # per-step probability steady -> manoeuvre
+      p_manoeuvre_end: 0.3         # per-step probability manoeuvre -> steady
       omega_max: 1.5               # rad/s, |omega| is clipped to this
       init_vel_sigma: 0.6          # m/s, velocity std of a newborn track
       init_omega_sigma: 0.2        # rad/s, turn-rate std of a newborn track

@@ -158,7 +158,7 @@ def test_plans_keep_clear_of_inflated_cells_and_walls():
     grid = pl.grid
     free = np.argwhere(~grid.blocked)
     planned = 0
-    for s, g in free[rng.integers(0, len(free), (15, 2))]:
+    for s, g in free[rng.integers(0, len(free), (25, 2))]:
         start, goal = grid.spec.cell_centres(np.array([s, g]))
         try:
             plan = pl.plan(tuple(start), tuple(goal))
@@ -309,3 +309,19 @@ def test_config_spacing_gives_paper_lookahead():
     from giant_planner.params import config_dir, ros_parameters
     horizon = ros_parameters(config_dir() / "robot.yaml", "/**")["episode"]["path_horizon"]
     assert 1.4 <= params.path_spacing * horizon <= 2.0   # paper's code: ~1.5-2 m ahead
+
+
+@pytest.mark.parametrize("shortcut", [False, True])
+def test_cost_gradient_prefers_middle_of_corridor(shortcut):
+    data = np.zeros((16, 60), dtype=np.int8)            # 6 m x 1.6 m corridor at 0.1 m
+    data[0, :] = data[-1, :] = 100
+    start, goal = (0.5, 0.45), (5.5, 0.45)              # both near the bottom wall
+    plain = planner(unknown="free", shortcut=shortcut)
+    plain.set_map(make_map(data))
+    ys = plain.plan(start, goal).points[:, 1]
+    assert np.abs(ys - 0.45).max() < 0.06               # straight along the wall
+    middle = planner(unknown="free", shortcut=shortcut, cost_scaling_distance=0.5,
+                     cost_weight=3.0)
+    middle.set_map(make_map(data))
+    ys = middle.plan(start, goal).points[:, 1]
+    assert np.median(ys) > 0.7                          # centre line is y = 0.8

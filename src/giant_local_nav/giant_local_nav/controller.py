@@ -11,10 +11,8 @@ policy output -- the command is zero and the reason is reported and counted.
 from __future__ import annotations
 
 import enum
-import math
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -53,27 +51,21 @@ class Status(enum.Enum):
     POLICY_ERROR = "policy_error"
 
 
+_ORDER = (Status.OK, Status.NO_SCAN, Status.STALE_SCAN, Status.NO_ODOM, Status.STALE_ODOM,
+          Status.NO_GOAL, Status.NO_PLAN, Status.EMPTY_PLAN, Status.AT_GOAL,
+          Status.NO_NEIGHBOURS, Status.STALE_NEIGHBOURS)
+"""Readiness checks in priority order (``readiness`` reports the first that fails)."""
+
 ERRORS = (Status.BAD_OUTPUT, Status.POLICY_ERROR)
 """Statuses that mean the policy itself failed (the node's error count)."""
 
 
-@dataclass
-class RobotInputs:
-    """Latest inputs of one robot; ``*_time`` are seconds on the controller's clock."""
-
-    scan_time: float | None = None
-    pose: np.ndarray | None = None          # (3,) x, y, yaw in the map/odom frame
-    velocity: np.ndarray | None = None      # (2,) v, w
-    odom_time: float | None = None
-    plan: np.ndarray | None = None          # (P, 2); None = none received, (0, 2) = no path
-    goal: np.ndarray | None = None          # (2,)
-    points: np.ndarray | None = None        # (K, 2) neighbours' closest points, world frame
-    point_velocities: np.ndarray | None = None  # (K, 2) their velocities, world frame
-    neighbours_time: float | None = None
-
-
 class LocalNavigator:
-    """Batched GIANT policy for ``n`` robots with the safety gating described above."""
+    """Batched GIANT policy for ``n`` robots with the safety gating described above.
+
+    Inputs are kept in per-robot rows of arrays (NaN time = never received) so that the
+    gating and the observation of a whole batch are a few vectorised operations.
+    """
 
     def __init__(self, n: int, policy: Policy, cfg: ObservationConfig, variant: str, *,
                  goal_tolerance: float, stale_timeout_s: float, use_neighbours: bool = True,
@@ -88,16 +80,24 @@ class LocalNavigator:
         self.w_max = cfg.w_max if w_max is None else float(w_max)
         self.resampler = ScanResampler(cfg)
         self.history = ScanHistory(n, cfg)
-        self.robots = [RobotInputs() for _ in range(n)]
+        self.scan_time = np.full(n, np.nan)
+        self.odom_time = np.full(n, np.nan)
+        self.neighbours_time = np.full(n, np.nan)
+        self.poses = np.zeros((n, 3))
+        self.velocities = np.zeros((n, 2))
+        self.goals = np.full((n, 2), np.nan)            # NaN: no goal received
+        self.plans: list[np.ndarray | None] = [None] * n   # None: none, (0, 2): no path
+        self.points = [np.zeros((0, 2))] * n          # neighbours' closest points, world
+        self.point_velocities = [np.zeros((0, 2))] * n  # their velocities, world
         self.counts: Counter[Status] = Counter()
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
                  range_min: float, range_max: float, t: float) -> None:
         """Resample a scan into robot ``i``'s history (ValueError for an impossible scan)."""
-        frame = self.resampler(ranges, angle_min, angle_increment, range_min, range_max)
-        self.history.push(frame, i)
-        self.robots[i].scan_time = t
+        self.history.push(self.resampler(ranges, angle_min, angle_increment, range_min,
+                                         range_max), i)
+        self.scan_time[i] = t
 
     def set_odom(self, i: int, pose: Sequence[float], velocity: Sequence[float],
                  t: float) -> None:
@@ -106,96 +106,88 @@ class LocalNavigator:
         vel_a = np.asarray(velocity, dtype=np.float64).reshape(2)
         if not (np.all(np.isfinite(pose_a)) and np.all(np.isfinite(vel_a))):
             raise ValueError(f"odometry must be finite, got pose {pose_a}, velocity {vel_a}")
-        r = self.robots[i]
-        r.pose, r.velocity, r.odom_time = pose_a, vel_a, t
+        self.poses[i], self.velocities[i], self.odom_time[i] = pose_a, vel_a, t
 
     def set_plan(self, i: int, points: np.ndarray) -> None:
         """Global path (P, 2) in the map frame; an empty path means 'no valid plan'."""
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if not np.all(np.isfinite(pts)):
             raise ValueError("plan: poses must be finite")
-        self.robots[i].plan = pts
+        self.plans[i] = pts
 
     def set_goal(self, i: int, goal: Sequence[float]) -> None:
         """Final goal (x, y) in the map frame."""
         g = np.asarray(goal, dtype=np.float64).reshape(2)
         if not np.all(np.isfinite(g)):
             raise ValueError(f"goal must be finite, got {g}")
-        self.robots[i].goal = g
+        self.goals[i] = g
 
     def set_neighbours(self, i: int, points: np.ndarray, velocities: np.ndarray,
                        t: float) -> None:
         """Dynamic neighbours of robot ``i``: closest points and velocities (K, 2), world."""
-        r = self.robots[i]
-        r.points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        r.point_velocities = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
-        r.neighbours_time = t
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        vel = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
+        if len(pts) != len(vel):
+            raise ValueError(f"{len(pts)} neighbour points but {len(vel)} velocities")
+        self.points[i], self.point_velocities[i], self.neighbours_time[i] = pts, vel, t
 
     # ---------------------------------------------------------------- gating
-    def _stale(self, t: float | None, now: float) -> bool:
-        return t is None or abs(now - t) > self.stale_timeout
-
-    def readiness(self, i: int, now: float) -> Status:
-        """OK if robot ``i`` may drive now, else the reason it must stand still."""
-        r = self.robots[i]
-        if r.scan_time is None:
-            return Status.NO_SCAN
-        if self._stale(r.scan_time, now):
-            return Status.STALE_SCAN
-        if r.odom_time is None:
-            return Status.NO_ODOM
-        if self._stale(r.odom_time, now):
-            return Status.STALE_ODOM
-        if r.goal is None:
-            return Status.NO_GOAL
-        if r.plan is None:
-            return Status.NO_PLAN
-        if len(r.plan) == 0:
-            return Status.EMPTY_PLAN
-        if math.hypot(*(r.goal - r.pose[:2])) <= self.goal_tolerance:
-            return Status.AT_GOAL
+    def readiness(self, robots: Sequence[int] | int, now: float) -> list[Status]:
+        """Per robot: OK if it may drive now, else the reason it must stand still."""
+        idx = np.atleast_1d(np.asarray(robots, dtype=np.int64))
+        code = np.zeros(len(idx), dtype=np.int64)      # index into _ORDER; 0 = OK
+        limit = self.stale_timeout
+        st, ot = self.scan_time[idx], self.odom_time[idx]
+        goals = self.goals[idx]
+        plans = [self.plans[i] for i in idx]
+        checks = [
+            np.isnan(st), np.abs(now - st) > limit, np.isnan(ot), np.abs(now - ot) > limit,
+            np.isnan(goals[:, 0]), np.array([p is None for p in plans]),
+            np.array([p is not None and len(p) == 0 for p in plans]),
+            np.hypot(*(goals - self.poses[idx, :2]).T) <= self.goal_tolerance,
+        ]
         if self.use_neighbours:
-            if r.neighbours_time is None:
-                return Status.NO_NEIGHBOURS
-            if self._stale(r.neighbours_time, now):
-                return Status.STALE_NEIGHBOURS
-        return Status.OK
+            nt = self.neighbours_time[idx]
+            checks += [np.isnan(nt), np.abs(now - nt) > limit]
+        for k, cond in enumerate(checks, start=1):     # the first failing check names it
+            code[(code == 0) & cond] = k
+        return [_ORDER[c] for c in code]
 
     # ---------------------------------------------------------------- policy
     def observe(self, robots: Sequence[int]) -> tuple[dict[str, np.ndarray], RunningTarget]:
         """The batched observation of ``robots`` (all must be ready)."""
         idx = np.asarray(robots, dtype=np.int64)
-        rs = [self.robots[i] for i in idx]
-        poses = np.stack([r.pose for r in rs])
-        lengths = np.array([len(r.plan) for r in rs])
-        paths = np.zeros((len(rs), int(lengths.max()), 2))
-        for j, r in enumerate(rs):
-            paths[j, :len(r.plan)] = r.plan
+        m = len(idx)
+        poses = self.poses[idx]
+        plans = [self.plans[i] for i in idx]
+        lengths = np.array([len(p) for p in plans])
+        paths = np.zeros((m, int(lengths.max()), 2))
+        for j, p in enumerate(plans):
+            paths[j, :len(p)] = p
         target = running_target(paths, poses, self.cfg.horizon, lengths)
         graph = None
         if self.needs_graph:
-            counts = [0 if not self.use_neighbours or r.points is None else len(r.points)
-                      for r in rs]
+            counts = [len(self.points[i]) if self.use_neighbours else 0 for i in idx]
             k = max(counts, default=0)
-            pts = np.zeros((len(rs), k, 2))
-            vel = np.zeros((len(rs), k, 2))
-            valid = np.zeros((len(rs), k), bool)
-            for j, (r, c) in enumerate(zip(rs, counts, strict=True)):
+            pts = np.zeros((m, k, 2))
+            vel = np.zeros((m, k, 2))
+            valid = np.zeros((m, k), bool)
+            for j, (i, c) in enumerate(zip(idx, counts, strict=True)):
                 if c:
-                    pts[j, :c], vel[j, :c], valid[j, :c] = r.points, r.point_velocities, True
+                    pts[j, :c], vel[j, :c], valid[j, :c] = (self.points[i],
+                                                            self.point_velocities[i], True)
             full = neighbour_graph(pts, vel, poses, self.cfg, valid, pad_to=max(k, 1))
             pad = runtime_pad(full.counts, self.cfg)   # real nodes come first: drop the rest
             graph = NeighbourGraph(full.nodes[:, :pad], full.mask[:, :pad], full.counts)
         obs = build_observation(self.cfg, self.variant, self.history.frames[idx], poses,
-                                np.stack([r.velocity for r in rs]),
-                                np.stack([r.goal for r in rs]), target, graph)
+                                self.velocities[idx], self.goals[idx], target, graph)
         return obs, target
 
     def step(self, robots: Sequence[int], now: float) -> tuple[np.ndarray, list[Status]]:
         """Commands (m, 2) (v m/s, w rad/s) and statuses for ``robots``; one policy call."""
         robots = list(robots)
         cmds = np.zeros((len(robots), 2))
-        status = [self.readiness(i, now) for i in robots]
+        status = self.readiness(robots, now)
         ready = [j for j, s in enumerate(status) if s is Status.OK]
         if ready:
             try:
@@ -207,13 +199,10 @@ class LocalNavigator:
             else:
                 good = np.all(np.isfinite(actions), axis=1)
                 cmd = action_to_command(np.nan_to_num(actions), self.cfg)
-                cmd[:, 0] = np.clip(cmd[:, 0], 0.0, self.v_max)
-                cmd[:, 1] = np.clip(cmd[:, 1], -self.w_max, self.w_max)
-                for row, j in enumerate(ready):
-                    if good[row]:
-                        cmds[j] = cmd[row]
-                    else:
-                        status[j] = Status.BAD_OUTPUT
+                np.clip(cmd, [0.0, -self.w_max], [self.v_max, self.w_max], out=cmd)
+                cmds[ready] = np.where(good[:, None], cmd, 0.0)
+                for row in np.flatnonzero(~good):
+                    status[ready[row]] = Status.BAD_OUTPUT
         self.counts.update(status)
         return cmds, status
 

@@ -27,6 +27,7 @@ import json
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -261,7 +262,8 @@ def export_onnx(model: ActorCritic | GiantActor, path: str | os.PathLike,
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        with torch.no_grad():
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # legacy exporter: on purpose
             torch.onnx.export(wrapper, tuple(example[n] for n in names), tmp, input_names=names,
                               output_names=[OUTPUT_NAME], dynamic_axes=axes,
                               opset_version=opset, dynamo=False, do_constant_folding=True)

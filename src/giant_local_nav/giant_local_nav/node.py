@@ -208,11 +208,11 @@ class LocalNavNode(Node):
             except Exception as e:  # step() already turns policy failures into stops
                 self.get_logger().error(f"control cycle failed: {e}",
                                         throttle_duration_sec=_THROTTLE_S)
-        now = self._now()
-        for i, r in enumerate(self.nav.robots):   # scans stopped: do not keep the last command
-            if self.moving[i] and (r.scan_time is None or now - r.scan_time > self.stale_timeout):
-                self._publish(i, 0.0, 0.0)
-                self._report(i, Status.STALE_SCAN)
+        age = self._now() - self.nav.scan_time    # scans stopped: do not keep the last command
+        for i in np.flatnonzero(~(age <= self.stale_timeout)):
+            if self.moving[i]:
+                self._publish(int(i), 0.0, 0.0)
+                self._report(int(i), Status.STALE_SCAN)
 
     # ---------------------------------------------------------------- output
     def _flush(self) -> None:

@@ -188,8 +188,14 @@ def world_to_robot(vectors: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.stack([c * x + s * y, -s * x + c * y], axis=-1)
 
 
-def _polar_features(r: np.ndarray, theta: np.ndarray, clip: float, scale: float) -> np.ndarray:
-    return np.stack([np.minimum(r, clip) / scale, np.cos(theta), np.sin(theta)], axis=-1)
+def _polar_features(r: np.ndarray, theta: np.ndarray, clip: float, scale: float,
+                    width: int = 3) -> np.ndarray:
+    """(min(r, clip) / scale, cos, sin) in the first three of ``width`` float32 columns."""
+    out = np.empty(np.shape(r) + (width,), dtype=np.float32)
+    out[..., 0] = np.minimum(r, clip) / scale
+    out[..., 1] = np.cos(theta)
+    out[..., 2] = np.sin(theta)
+    return out
 
 
 # --------------------------------------------------------------------------- scans
@@ -358,13 +364,13 @@ def scan_features(frames: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
 def goal_features(goals: np.ndarray, poses: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
     """o_g: goals (B, 2) in the world -> (B, 3) local polar features."""
     r, th = to_local_polar(goals, poses)
-    return _polar_features(r, th, cfg.goal_distance_clip, cfg.range_max).astype(np.float32)
+    return _polar_features(r, th, cfg.goal_distance_clip, cfg.range_max)
 
 
 def velocity_features(velocities: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
     """o_v: (v, w) (B, 2) -> (v / v_max, w / w_max)."""
     vel = np.asarray(velocities, dtype=np.float64)
-    return np.stack([vel[..., 0] / cfg.v_max, vel[..., 1] / cfg.w_max], -1).astype(np.float32)
+    return (vel / np.array([cfg.v_max, cfg.w_max])).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -424,10 +430,11 @@ def path_features(target: RunningTarget, poses: np.ndarray, cfg: ObservationConf
     """o_gp: (B, 5) running target in local polar features + path direction at the target."""
     poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
     r, th = to_local_polar(target.point, poses)
-    phi = wrap_angle(target.direction - poses[:, 2])
-    feats = np.concatenate([_polar_features(r, th, cfg.goal_distance_clip, cfg.range_max),
-                            np.stack([np.cos(phi), np.sin(phi)], -1)], axis=-1)
-    return feats.astype(np.float32)
+    phi = target.direction - poses[:, 2]
+    feats = _polar_features(r, th, cfg.goal_distance_clip, cfg.range_max, PATH_FEATURES)
+    feats[:, 3] = np.cos(phi)
+    feats[:, 4] = np.sin(phi)
+    return feats
 
 
 # --------------------------------------------------------------------------- neighbours
@@ -479,9 +486,10 @@ def neighbour_graph(points: np.ndarray, velocities: np.ndarray, poses: np.ndarra
     th = np.arctan2(dy[rows, order], dx[rows, order]) - yaw
     vx, vy = velocities[rows, order, 0], velocities[rows, order, 1]
     c, s = np.cos(yaw), np.sin(yaw)
-    feats = np.stack([r[rows, order] / cfg.range_max, np.cos(th), np.sin(th),
-                      (c * vx + s * vy) / cfg.v_max, (c * vy - s * vx) / cfg.v_max], axis=-1)
-    nodes[:, :take] = np.where(sel[..., None], feats, 0.0)
+    feats = _polar_features(r[rows, order], th, np.inf, cfg.range_max, NODE_FEATURES)
+    feats[..., 3] = (c * vx + s * vy) / cfg.v_max
+    feats[..., 4] = (c * vy - s * vx) / cfg.v_max
+    nodes[:, :take] = np.where(sel[..., None], feats, np.float32(0.0))
     mask[:, :take] = sel
     return NeighbourGraph(nodes, mask, sel.sum(axis=1))
 

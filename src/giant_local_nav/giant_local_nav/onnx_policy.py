@@ -72,8 +72,10 @@ class OnnxPolicy:
                + "; outputs " + ", ".join(f"{o.name} {_fmt(tuple(o.shape))}"
                                          for o in found_out.values()))
         problems = []
-        if set(found_in) != set(self.input_names):
-            problems.append(f"input names {sorted(found_in)} != {sorted(self.input_names)}")
+        missing = [n for n in self.input_names if n not in found_in]
+        unexpected = [n for n in found_in if n not in self.input_names]
+        if missing or unexpected:
+            problems.append(f"input names: missing {missing}, unexpected {unexpected}")
         for name, shape in self.cfg.input_shapes(self.variant).items():
             node = found_in.get(name)
             if node is None:

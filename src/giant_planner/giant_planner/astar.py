@@ -17,18 +17,23 @@ scipy csgraph          11.3 ms     the reference itself: Dijkstra over the whole
                                    cutting; p95 3.3 ms
 =====================  ==========  ============================================================
 
-So the search is ``tcod.path`` (python-tcod, the maintained official binding of libtcod, BSD-2
-licence, C core called through cffi). It is a general graph A*: we give it the 8 move
-directions as edge rules, the no-corner-cutting rule as a per-direction *condition* array (a
-diagonal move from a cell exists only if both orthogonal neighbours it passes are free), the
-cell costs, and the octile heuristic, which is admissible and consistent for these moves, so
-its path cost equals Dijkstra's. Our wrapper adds inflation, snapping, failure codes and the
-path post-processing around it; the graph is built once per map and reused for every query.
+So the search is ``tcod.path`` (python-tcod 21.2.2, the maintained official binding of libtcod,
+BSD-2 licence, C core called through cffi; pinned in requirements.txt). End to end
+(``giant_bench planner``: snapping, A*, straightening, resampling; 100 random pairs on the
+15 m random_eval map) it takes median 1.3 ms / p95 3.8 ms at 300 x 300 and median 8 ms /
+p95 36 ms at 1000 x 1000, with the map prepared once (5 ms / ~100 ms).
+
+tcod's path module is a general graph A*: we give it the 8 move directions as edge rules, the
+no-corner-cutting rule as a per-direction *condition* array (a diagonal move from a cell exists
+only if both orthogonal neighbours it passes are free), the cell costs, and the octile
+heuristic, which is admissible and consistent for these moves, so its path cost equals
+Dijkstra's. Our wrapper adds inflation, snapping, failure codes and the path post-processing
+around it; the graph and one reusable Pathfinder are built once per map.
 
 tcod works in integer costs: an orthogonal step costs ``CARD`` units, a diagonal ``DIAG``, with
 ``DIAG / CARD`` a continued-fraction convergent of sqrt(2) (3363/2378 is sqrt(2) to 4e-8). Its
 distances are int32, so the largest pair is chosen for which no path on this grid can
-overflow; large grids with a strong gradient use a coarser (still tiny, <= 3e-4) approximation.
+overflow; large grids with a strong gradient use a coarser one (12/17 at worst, 2e-3 off).
 """
 
 from __future__ import annotations

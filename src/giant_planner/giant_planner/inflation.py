@@ -47,6 +47,7 @@ class InflatedGrid:
     base_cost: int               # cost of a free cell away from obstacles (1, or 16 with gradient)
     inflation_radius: float      # m
     column_prefix: np.ndarray    # (H+1, W) int32: blocked cells below each row, per column
+    costly_prefix: np.ndarray    # (H+1, W) int32: the same for blocked or above-base-cost cells
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -92,13 +93,25 @@ def inflate(spec: GridSpec, obstacles: np.ndarray, inflation_radius: float, *,
         cost = np.ones(spec.shape)
     cost = np.where(blocked, 0, cost).astype(np.int16)
 
-    prefix = np.zeros((spec.height + 1, spec.width), dtype=np.int32)
-    np.cumsum(blocked, axis=0, out=prefix[1:])
-    return InflatedGrid(spec, obstacles, clearance, blocked, cost, base, inflation_radius, prefix)
+    prefix = column_prefix(blocked)
+    costly = column_prefix(blocked | (cost > base)) if base != 1 else prefix
+    return InflatedGrid(spec, obstacles, clearance, blocked, cost, base, inflation_radius, prefix,
+                        costly)
 
 
-def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def column_prefix(mask: np.ndarray) -> np.ndarray:
+    """(H+1, W): number of True cells in rows < r of each column (row 0 = 0)."""
+    prefix = np.zeros((mask.shape[0] + 1, mask.shape[1]), dtype=np.int32)
+    np.cumsum(mask, axis=0, out=prefix[1:])
+    return prefix
+
+
+def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray,
+                   avoid_cost: bool = False) -> np.ndarray:
     """Whether each straight segment ``a[i] -> b[i]`` (grid units, (u, v)) avoids blocked cells.
+
+    With ``avoid_cost`` the segment must also avoid cells whose gradient cost is above the base
+    cost (so that straightening keeps the gradient's preference for the middle of passages).
 
     Exact, not sampled: for every grid column a segment crosses, the range of rows it spans in
     that column is computed and checked with the per-column prefix sums of blocked cells (one
@@ -138,7 +151,7 @@ def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray) -> np.ndarr
 
     outside = (col < 0) | (col >= W) | (r_lo < 0) | (r_hi >= H)
     colc = np.clip(col, 0, W - 1)
-    hits = (grid.column_prefix[np.clip(r_hi, -1, H - 1) + 1, colc]
-            - grid.column_prefix[np.clip(r_lo, 0, H), colc])
+    prefix = grid.costly_prefix if avoid_cost else grid.column_prefix
+    hits = prefix[np.clip(r_hi, -1, H - 1) + 1, colc] - prefix[np.clip(r_lo, 0, H), colc]
     bad = outside | (hits > 0)
     return np.bincount(seg, weights=bad, minlength=m) == 0

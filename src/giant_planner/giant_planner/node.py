@@ -30,6 +30,7 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -95,6 +96,7 @@ class Robot:
     """What the node knows about one robot."""
 
     ns: str
+    label: str = ""                         # for log lines: the namespace
     plan_pub: object = None
     goal: PoseStamped | None = None
     position: tuple[float, float] | None = None
@@ -126,7 +128,7 @@ class PlannerNode(Node):
         self.create_subscription(OccupancyGrid, self.settings.map_topic, self._on_map, LATCHED)
         self.robots: dict[str, Robot] = {}
         for ns in names:
-            r = Robot(ns)
+            r = Robot(ns, label=ns or self.get_namespace().strip("/") or "robot")
             r.plan_pub = self.create_publisher(Path, self._topic(ns, "plan"), LATCHED)
             self.create_subscription(PoseStamped, self._topic(ns, "goal_pose"),
                                      self._bind("goal_pose", self._on_goal, r), LATCHED)
@@ -152,7 +154,7 @@ class PlannerNode(Node):
 
     def _bind(self, topic: str, fn, r: Robot):
         """A subscription callback for robot ``r`` that guards ``fn``."""
-        key = f"{r.ns or 'robot'} {topic}"
+        key = f"{r.label} {topic}"
         return lambda msg: self._guard(key, fn, r, msg)
 
     def _guard(self, key: str, fn, *args) -> None:
@@ -178,10 +180,10 @@ class PlannerNode(Node):
             return
         s = occ.spec
         self.get_logger().info(
-            f"map {s.width} x {s.height} at {s.resolution} m prepared in "
+            f"map {s.width} x {s.height} at {s.resolution:.4g} m prepared in "
             f"{(time.perf_counter() - t0) * 1e3:.1f} ms; replanning every robot with a goal")
         for r in self.robots.values():
-            if r.goal is not None:
+            if r.goal is not None and r.position is not None:
                 self._plan(r)
 
     def _on_goal(self, r: Robot, msg: PoseStamped) -> None:
@@ -197,8 +199,8 @@ class PlannerNode(Node):
         else:
             missing = [w for w, ok in (("/map", self.planner.has_map),
                                        ("odom", r.position is not None)) if not ok]
-            self.get_logger().info(f"{r.ns or 'robot'}: goal ({p.x:.2f}, {p.y:.2f}) kept until "
-                                   f"{' and '.join(missing)} arrive(s)")
+            self.get_logger().info(f"{r.label}: goal ({p.x:.2f}, {p.y:.2f}) kept until "
+                                   f"{' and '.join(missing)} received")
 
     def _on_odom(self, r: Robot, msg: Odometry) -> None:
         p = msg.pose.pose.position
@@ -229,12 +231,17 @@ class PlannerNode(Node):
             now = time.monotonic()
             if e.code.name != r.last_fail[0] or now - r.last_fail[1] >= FAIL_LOG_PERIOD_S:
                 r.last_fail = (e.code.name, now)
-                self.get_logger().error(f"{r.ns or 'robot'}: no plan, {e} (published an empty "
+                self.get_logger().error(f"{r.label}: no plan, {e} (published an empty "
                                         "Path: the robot must stop)")
             return
         r.plan, r.last_fail = plan.points, ("", -math.inf)
         r.plan_pub.publish(self._path_msg(plan.points, g.orientation))
-        self.get_logger().debug(f"{r.ns or 'robot'}: plan of {plan.length:.2f} m, "
+        if plan.goal_snapped:
+            self.get_logger().info(
+                f"{r.label}: goal ({g.position.x:.2f}, {g.position.y:.2f}) is too close to an "
+                f"obstacle; the plan ends at the nearest free cell ({plan.goal[0]:.2f}, "
+                f"{plan.goal[1]:.2f}) (search.snap_tolerance)")
+        self.get_logger().debug(f"{r.label}: plan of {plan.length:.2f} m, "
                                 f"{len(plan.points)} points in {plan.planning_time * 1e3:.2f} ms")
 
     def _path_msg(self, points, goal_orientation) -> Path:
@@ -279,8 +286,11 @@ def main(args: list[str] | None = None) -> int:
         return 2
     try:
         rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        if node.context.ok():
+            raise           # a real error; otherwise a message taken while shutting down
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -43,9 +43,11 @@ def shortcut(grid: InflatedGrid, points: np.ndarray, window: int = SHORTCUT_WIND
     """Greedy line-of-sight straightening of a polyline in grid units (u, v).
 
     From each kept vertex, jump to the farthest of the next ``window`` vertices that can be
-    reached in a straight line through free cells. Consecutive input vertices must already be
-    mutually visible (true for turning points of a corner-safe cell path), so the result is
-    never worse than the input and never enters a blocked cell.
+    reached in a straight line through free cells; when the cost gradient is on, through cells
+    of base cost only, so that straightening does not undo the gradient's preference for the
+    middle of passages (inside narrow passages the staircase is then kept). Consecutive input
+    vertices are kept as they are when nothing better is visible, so the result never enters a
+    blocked cell and is never longer than the input.
     """
     m = len(points)
     if m < 3:
@@ -56,7 +58,7 @@ def shortcut(grid: InflatedGrid, points: np.ndarray, window: int = SHORTCUT_WIND
         cand = np.arange(i + 2, min(m, i + 1 + window))
         j = i + 1
         if cand.size:
-            ok = segments_clear(grid, points[i], points[cand])
+            ok = segments_clear(grid, points[i], points[cand], avoid_cost=grid.base_cost != 1)
             if ok.any():
                 j = int(cand[ok][-1])
         out.append(j)

@@ -15,8 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import KalmanParams
-
 NX = 5
 H = np.zeros((2, NX))
 H[0, 0] = H[1, 1] = 1.0
@@ -55,26 +53,27 @@ def transition(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     return out, F
 
 
-def process_noise(dt: float, p: KalmanParams) -> np.ndarray:
+def process_noise(dt: float, accel_sigma: float, omega_accel_sigma: float) -> np.ndarray:
     """Q (5, 5): white-noise acceleration on each axis, white-noise angular acceleration."""
-    qa = p.accel_sigma ** 2
+    qa = accel_sigma ** 2
     Q = np.zeros((NX, NX))
     for i in (0, 1):
         Q[i, i] = qa * dt ** 3 / 3.0
         Q[i, i + 2] = Q[i + 2, i] = qa * dt ** 2 / 2.0
         Q[i + 2, i + 2] = qa * dt
-    Q[4, 4] = p.omega_accel_sigma ** 2 * dt
+    Q[4, 4] = omega_accel_sigma ** 2 * dt
     return Q
 
 
-def predict(x: np.ndarray, P: np.ndarray, dt: float, p: KalmanParams
+def predict(x: np.ndarray, P: np.ndarray, dt: float, Q: np.ndarray, omega_max: float
             ) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate states and covariances by ``dt`` (turn rate clipped to +-omega_max)."""
+    """Propagate K states and covariances by ``dt`` with process noise Q ((5, 5) or
+    (K, 5, 5)); the turn rate is clipped to +-omega_max."""
     if len(x) == 0 or dt <= 0.0:
         return x, P
     xp, F = transition(x, dt)
-    xp[:, 4] = np.clip(xp[:, 4], -p.omega_max, p.omega_max)
-    Pp = F @ P @ F.transpose(0, 2, 1) + process_noise(dt, p)
+    xp[:, 4] = np.clip(xp[:, 4], -omega_max, omega_max)
+    Pp = F @ P @ F.transpose(0, 2, 1) + Q
     return xp, Pp
 
 
@@ -110,8 +109,8 @@ def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
     return xn, 0.5 * (Pn + Pn.transpose(0, 2, 1))
 
 
-def initial(z: np.ndarray, R: np.ndarray, p: KalmanParams, velocity: np.ndarray | None = None
-            ) -> tuple[np.ndarray, np.ndarray]:
+def initial(z: np.ndarray, R: np.ndarray, init_vel_sigma: float, init_omega_sigma: float,
+            velocity: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """States and covariances of new tracks at positions z (K, 2) with covariances R.
 
     ``velocity`` (K, 2), when known (e.g. from two scans), seeds the velocity; otherwise it
@@ -124,6 +123,6 @@ def initial(z: np.ndarray, R: np.ndarray, p: KalmanParams, velocity: np.ndarray 
         x[:, 2:4] = velocity
     P = np.zeros((k, NX, NX))
     P[:, :2, :2] = R
-    P[:, 2, 2] = P[:, 3, 3] = p.init_vel_sigma ** 2
-    P[:, 4, 4] = max(p.init_omega_sigma, 1e-6) ** 2
+    P[:, 2, 2] = P[:, 3, 3] = init_vel_sigma ** 2
+    P[:, 4, 4] = max(init_omega_sigma, 1e-6) ** 2
     return x, P

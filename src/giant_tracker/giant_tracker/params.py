@@ -163,21 +163,28 @@ class BackgroundParams:
 
 @dataclass(frozen=True)
 class KalmanParams:
-    """Coordinated-turn Kalman filter (x, y, vx, vy, omega) of one track."""
+    """Two-mode IMM of coordinated-turn Kalman filters (x, y, vx, vy, omega) per track."""
 
     accel_sigma: float
     omega_accel_sigma: float
+    manoeuvre_accel_sigma: float
+    manoeuvre_omega_accel_sigma: float
+    p_manoeuvre_start: float
+    p_manoeuvre_end: float
     omega_max: float
     init_vel_sigma: float
     init_omega_sigma: float
     meas_floor_m: float
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            if f.name == "omega_accel_sigma" or f.name == "init_omega_sigma":
-                _non_negative(f"kalman.{f.name}", getattr(self, f.name))
-            else:
-                _positive(f"kalman.{f.name}", getattr(self, f.name))
+        for name in ("accel_sigma", "manoeuvre_accel_sigma", "omega_max", "init_vel_sigma",
+                     "meas_floor_m"):
+            _positive(f"kalman.{name}", getattr(self, name))
+        for name in ("omega_accel_sigma", "manoeuvre_omega_accel_sigma", "init_omega_sigma"):
+            _non_negative(f"kalman.{name}", getattr(self, name))
+        for name in ("p_manoeuvre_start", "p_manoeuvre_end"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ConfigError(f"kalman.{name} must be in (0, 1), got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ Features are computed for all clusters at once with ``np.*.reduceat`` over conti
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,7 +55,8 @@ class Clusters:
 
     centroid, centre, closest: (C, 2) world points (centre: estimated object centre; closest:
     the return nearest to the sensor); extent: (C,) bounding-box diagonal; rng: (C,) distance
-    from the sensor to the centre; bearing: (C, 2) unit vector sensor -> centre.
+    from the sensor to the centre; bearing: (C, 2) unit vector sensor -> centre;
+    bearing_std: (C,) standard deviation of the centre's bearing (rad).
     """
 
     starts: np.ndarray
@@ -65,30 +67,47 @@ class Clusters:
     extent: np.ndarray
     rng: np.ndarray
     bearing: np.ndarray
+    bearing_std: np.ndarray
 
     def __len__(self) -> int:
         return len(self.starts)
 
+    def select(self, keep: np.ndarray) -> Clusters:
+        """The clusters where ``keep`` is true (start indices still refer to the same points)."""
+        return Clusters(*(getattr(self, f)[keep] for f in self.__dataclass_fields__))
 
-def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float) -> Clusters:
+
+def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
+                     ranges: np.ndarray | None = None, increment: float = 0.0,
+                     full_circle: bool = False, no_return: float = np.inf,
+                     sigma_frac: float = 0.0) -> Clusters:
     """Centroids, object centres, closest returns and sizes of all clusters.
 
-    With ``disc_radius`` > 0 the centre is that of a disc of this radius seen from the
-    sensor: every return at lateral offset l from the sensor-centroid line lies
-    sqrt(r^2 - l^2) in front of the centre, so averaging depth + sqrt(r^2 - l^2) gives a
-    centre free of the bias a plain centroid has towards the sensor (about 0.8 r), a bias
-    whose direction turns as the bearing changes and which would show up as false velocity.
-    With 0, and for clusters wider than 3 r, the centroid is used (no shape prior).
+    With ``disc_radius`` r > 0 the centre is that of a disc of radius r (the fleet's robots),
+    found from what the beams say about its silhouette: every beam of the cluster hit the
+    disc, so its bearing lies within +-asin(r/d) of each of them; a neighbouring beam that
+    went past (no return, or a return further than the disc) bounds it from that side, while
+    one stopped by something nearer (an occluder) says nothing. The middle of that interval
+    is the bearing and its width the bearing's uncertainty -- so a robot half hidden behind
+    another is not pulled towards the visible half, it is reported as uncertain across the
+    beam. The range is the average of depth + sqrt(r^2 - l^2) over the returns (l: lateral
+    offset from the centre line), free of the ~0.8 r bias a centroid has towards the sensor,
+    a bias that turns with the bearing and would read as false velocity.
+
+    ``ranges`` (the whole scan, for the neighbouring beams), ``increment`` (beam spacing),
+    ``full_circle``, ``no_return`` (ranges at or beyond it are "no return") and
+    ``sigma_frac`` (range noise) describe the scan. With r = 0, and for clusters wider than
+    3 r, the centroid is used (no shape prior).
     """
     m = len(pts)
     if len(starts) == 0:
         z2, z1 = np.zeros((0, 2)), np.zeros(0)
-        return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2)
+        return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2, z1)
     count = np.diff(np.append(starts, m))
     centroid = np.add.reduceat(pts.xy, starts, axis=0) / count[:, None]
-    lo = np.minimum.reduceat(pts.xy, starts, axis=0)
-    hi = np.maximum.reduceat(pts.xy, starts, axis=0)
-    extent = np.linalg.norm(hi - lo, axis=1)
+    lo_xy = np.minimum.reduceat(pts.xy, starts, axis=0)
+    hi_xy = np.maximum.reduceat(pts.xy, starts, axis=0)
+    extent = np.linalg.norm(hi_xy - lo_xy, axis=1)
     label = np.repeat(np.arange(len(starts)), count)
     rmin = np.minimum.reduceat(pts.rng, starts)
     first = np.flatnonzero(pts.rng == rmin[label])
@@ -96,21 +115,46 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float) ->
     closest = pts.xy[first[pick]]
 
     rel = centroid - pts.origin
-    dist = np.linalg.norm(rel, axis=1)
-    u = rel / np.maximum(dist, 1e-9)[:, None]
-    if disc_radius > 0.0:
-        d = pts.xy - pts.origin
-        depth = np.einsum("ij,ij->i", d, u[label])
-        lateral = d[:, 0] * -u[label, 1] + d[:, 1] * u[label, 0]
-        lat0 = np.add.reduceat(lateral, starts) / count
-        half = np.sqrt(np.maximum(disc_radius ** 2 - (lateral - lat0[label]) ** 2, 0.0))
-        cdepth = np.add.reduceat(depth + half, starts) / count
-        disc = pts.origin + cdepth[:, None] * u + lat0[:, None] * np.stack([-u[:, 1], u[:, 0]], 1)
+    cdist = np.maximum(np.linalg.norm(rel, axis=1), 1e-9)
+    centre = centroid
+    bearing_std = np.maximum(increment, extent / cdist) / math.sqrt(12.0)
+    if disc_radius > 0.0 and increment > 0.0:
+        r = disc_radius
+        th_first = np.arctan2(pts.dir[starts, 1], pts.dir[starts, 0])
+        off = (np.arange(m) - starts[label]) * increment  # beam angle - first beam's angle
+        span = (count - 1) * increment
+        dc0 = np.add.reduceat(pts.rng, starts) / count + 0.785 * r
+        alpha = np.arcsin(np.clip(r / dc0, 0.0, 1.0))
+        lo, hi = span - alpha, alpha.copy()  # every hit beam lies within the silhouette
+        if ranges is not None and len(ranges):
+            n = len(ranges)
+            b_first = pts.beam[starts]
+            b_last = pts.beam[starts + count - 1]
+            margin = 0.05 + 2.0 * sigma_frac * dc0
+            with np.errstate(invalid="ignore"):
+                for nb, exists, side in ((b_first - 1, full_circle | (b_first > 0), -1),
+                                         (b_last + 1, full_circle | (b_last < n - 1), 1)):
+                    rn = ranges[nb % n]
+                    went_past = exists & ((rn >= no_return) | (rn > dc0 + margin))
+                    if side < 0:
+                        lo = np.where(went_past, np.maximum(lo, alpha - increment), lo)
+                    else:
+                        hi = np.where(went_past, np.minimum(hi, span + increment - alpha), hi)
+        bad = hi < lo  # inconsistent with a disc of radius r (noise, another shape)
+        mid = np.where(bad, 0.5 * span, 0.5 * (lo + hi))
+        width = np.where(bad, increment, hi - lo)
+        phi = th_first + mid
+        ang = off - mid[label]
+        lateral = pts.rng * np.sin(ang)
+        depth = pts.rng * np.cos(ang) + np.sqrt(np.maximum(r * r - lateral * lateral, 0.0))
+        dc = np.add.reduceat(depth, starts) / count
+        disc = pts.origin + dc[:, None] * np.stack([np.cos(phi), np.sin(phi)], axis=1)
         # Wider clusters are not one disc (two robots side by side, a box): keep the centroid.
-        centre = np.where((extent <= 3.0 * disc_radius)[:, None], disc, centroid)
-    else:
-        centre = centroid
+        is_disc = extent <= 3.0 * r
+        centre = np.where(is_disc[:, None], disc, centroid)
+        bearing_std = np.where(is_disc, np.maximum(width, 0.1 * increment) / math.sqrt(12.0),
+                               bearing_std)
     crel = centre - pts.origin
     crng = np.linalg.norm(crel, axis=1)
     bearing = crel / np.maximum(crng, 1e-9)[:, None]
-    return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing)
+    return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing, bearing_std)

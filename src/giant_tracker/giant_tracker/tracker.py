@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kalman
+from . import imm, kalman
 from .association import associate
 from .background import AccumulatedBackground, MapBackground, icp_static_fraction
 from .ego import EgoFilter, wrap
@@ -42,8 +42,11 @@ class Track:
     """Internal state of one track (tentative until confirmed)."""
 
     id: int
-    x: np.ndarray
-    P: np.ndarray
+    xm: np.ndarray      # (modes, 5) per-mode states of the IMM
+    Pm: np.ndarray      # (modes, 5, 5)
+    mu: np.ndarray      # (modes,) mode probabilities
+    x: np.ndarray       # (5,) combined state x, y, vx, vy, omega
+    P: np.ndarray       # (5, 5)
     first_t: float
     last_t: float
     first_pos: np.ndarray
@@ -106,6 +109,7 @@ class Tracker:
         self.tracks: list[Track] = []
         self.next_id = 1
         self.t: float | None = None
+        self._model: tuple[float, imm.IMMModel] | None = None
 
     # -- configuration -------------------------------------------------------------------
     def set_map(self, data: np.ndarray, resolution: float, origin: tuple[float, float]) -> None:
@@ -154,12 +158,16 @@ class Tracker:
             self.accum.recentre(ego[:2])
 
         # Predict first: without a map, returns near a confirmed track stay dynamic.
+        nx = kalman.NX
         if self.tracks:
-            X = np.stack([tr.x for tr in self.tracks])
-            P = np.stack([tr.P for tr in self.tracks])
-            X, P = kalman.predict(X, P, dt, self.p.kalman)
+            Xm = np.stack([tr.xm for tr in self.tracks])
+            Pm = np.stack([tr.Pm for tr in self.tracks])
+            mu = np.stack([tr.mu for tr in self.tracks])
+            if dt > 0.0:
+                Xm, Pm, mu = imm.predict(Xm, Pm, mu, dt, self._imm_model(dt))
         else:
-            X, P = np.zeros((0, kalman.NX)), np.zeros((0, kalman.NX, kalman.NX))
+            Xm, Pm, mu = np.zeros((0, 2, nx)), np.zeros((0, 2, nx, nx)), np.zeros((0, 2))
+        X, P = imm.combine(Xm, Pm, mu)
 
         b = self.p.background
         dist, _ = background.nearest(pts.xy, t)
@@ -173,8 +181,8 @@ class Tracker:
 
         objects, clusters, structure = self._objects(pts, static, dist, tol, background, t,
                                                      scan)
-        z, R = self._measurements(clusters, Pego, scan.angle_increment)
-        X, P, matched = self._associate_update(X, P, z, R, clusters, t)
+        z, R = self._measurements(clusters, Pego)
+        matched = self._associate_update(Xm, Pm, mu, X, P, z, R, clusters, t)
         assoc_tracks = list(self.tracks)
         self._births(z, R, clusters, matched, t)
         self._prune(t)
@@ -213,35 +221,44 @@ class Tracker:
                                        b.icp_inlier_m)
             if frac >= b.static_fraction:
                 good[c] = False
-        feats = cluster_features(seg_pts, starts, self.p.sensor.robot_radius
-                                 if seg.disc_centre else 0.0)
+        feats = cluster_features(seg_pts, starts,
+                                 self.p.sensor.robot_radius if seg.disc_centre else 0.0,
+                                 scan.ranges, scan.angle_increment, scan.full_circle,
+                                 scan.range_max - self.p.scan.no_return_margin_m,
+                                 self.p.sensor.lidar_sigma_frac)
         wide = feats.extent > seg.max_extent_m
         for c in np.flatnonzero(~good | wide):
             structure[src[starts[c]:starts[c] + count[c]]] = True
         good &= ~wide & (count >= seg.min_points)
-        return seg_pts, _select(feats, good), structure
+        return seg_pts, feats.select(good), structure
 
-    def _measurements(self, cl: Clusters, Pego: np.ndarray, inc: float
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """Cluster centres and their covariances: range noise along the beam, beam spacing
-        across it, plus the ego pose's position and heading uncertainty."""
+    def _measurements(self, cl: Clusters, Pego: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cluster centres and their covariances: range noise along the beam, the bearing's
+        uncertainty across it, plus the ego pose's position and heading uncertainty."""
         n = len(cl)
         if n == 0:
             return np.zeros((0, 2)), np.zeros((0, 2, 2))
         floor2 = self.p.kalman.meas_floor_m ** 2
         s_along = (self.p.sensor.lidar_sigma_frac * cl.rng) ** 2 / cl.count + floor2
-        s_across = (cl.rng * inc) ** 2 / 12.0 + floor2 + Pego[2, 2] * cl.rng ** 2
+        s_across = (cl.rng * cl.bearing_std) ** 2 + floor2 + Pego[2, 2] * cl.rng ** 2
         u = cl.bearing
         v = np.stack([-u[:, 1], u[:, 0]], axis=1)
         R = (s_along[:, None, None] * u[:, :, None] * u[:, None, :]
              + s_across[:, None, None] * v[:, :, None] * v[:, None, :])
         return cl.centre.copy(), R + Pego[None, :2, :2]
 
-    def _associate_update(self, X: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
-                          cl: Clusters, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Assign clusters to the predicted tracks and update the matched ones.
+    def _imm_model(self, dt: float) -> imm.IMMModel:
+        if self._model is None or abs(self._model[0] - dt) > 1e-9:
+            self._model = (dt, imm.model(self.p.kalman, dt))
+        return self._model[1]
 
-        Returns the new states, covariances and, per cluster, the index of its track (-1)."""
+    def _associate_update(self, Xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, X: np.ndarray,
+                          P: np.ndarray, z: np.ndarray, R: np.ndarray, cl: Clusters, t: float
+                          ) -> np.ndarray:
+        """Assign clusters to the predicted tracks (combined IMM prediction X, P), update the
+        matched ones and store every track's new state.
+
+        Returns, per cluster, the index of its track (-1 for none)."""
         matched = np.full(len(z), -1, dtype=np.int64)
         if len(self.tracks) and len(z):
             d2 = kalman.mahalanobis2(X, P, z, R)
@@ -250,7 +267,8 @@ class Tracker:
             pairs, _, _ = associate(d2, dist, a.gate_chi2, a.gate_max_m)
             if len(pairs):
                 ti, mi = pairs[:, 0], pairs[:, 1]
-                X[ti], P[ti] = kalman.update(X[ti], P[ti], z[mi], R[mi])
+                Xm[ti], Pm[ti], mu[ti] = imm.update(Xm[ti], Pm[ti], mu[ti], z[mi], R[mi])
+                X[ti], P[ti] = imm.combine(Xm[ti], Pm[ti], mu[ti])
                 matched[mi] = ti
                 for k, m in zip(ti.tolist(), mi.tolist(), strict=True):
                     tr = self.tracks[k]
@@ -258,13 +276,13 @@ class Tracker:
                     tr.last_t = t
                     tr.closest_offset = cl.closest[m] - z[m]
         for k, tr in enumerate(self.tracks):
-            tr.x, tr.P = X[k], P[k]
+            tr.xm, tr.Pm, tr.mu, tr.x, tr.P = Xm[k], Pm[k], mu[k], X[k], P[k]
             tr.max_disp = max(tr.max_disp, float(np.linalg.norm(X[k, :2] - tr.first_pos)))
             if not tr.confirmed and tr.hits >= self.p.lifecycle.confirm_hits and (
                     tr.last_t == t) and self._moved_enough(tr):
                 tr.confirmed = True
                 tr.born_t = t
-        return X, P, matched
+        return matched
 
     def _moved_enough(self, tr: Track) -> bool:
         lc = self.p.lifecycle
@@ -277,9 +295,11 @@ class Tracker:
         new = np.flatnonzero((matched < 0) & (cl.count >= self.p.segmentation.min_points_birth))
         if len(new) == 0:
             return
-        X0, P0 = kalman.initial(z[new], R[new], self.p.kalman)
+        k = self.p.kalman
+        X0, P0 = kalman.initial(z[new], R[new], k.init_vel_sigma, k.init_omega_sigma)
+        Xm0, Pm0, mu0 = imm.initial(X0, P0)
         for j, m in enumerate(new.tolist()):
-            tr = Track(self.next_id, X0[j], P0[j], t, t, z[m].copy(),
+            tr = Track(self.next_id, Xm0[j], Pm0[j], mu0[j], X0[j], P0[j], t, t, z[m].copy(),
                        closest_offset=cl.closest[m] - z[m])
             self.next_id += 1
             if self.p.lifecycle.confirm_hits <= 1 and self._moved_enough(tr):
@@ -332,8 +352,3 @@ class Tracker:
                 coasting=tr.last_t != t))
         return out
 
-
-def _select(cl: Clusters, keep: np.ndarray) -> Clusters:
-    """The clusters where ``keep`` is true (start indices still refer to the same points)."""
-    return Clusters(cl.starts[keep], cl.count[keep], cl.centroid[keep], cl.centre[keep],
-                    cl.closest[keep], cl.extent[keep], cl.rng[keep], cl.bearing[keep])

@@ -95,7 +95,7 @@ def run() -> dict:
 
         single = _median_ms(lambda: cycle([0]), 400)
         batch = _median_ms(lambda: cycle(list(range(ROBOTS))), 200)
-        neighbours = float(np.mean([len(r.points) for r in nav.robots]))
+        neighbours = float(np.mean([len(p) for p in nav.points]))
     return {"policy": {"single_ms": round(single, 4), "batch40_ms": round(batch, 4),
                        "batch40_per_robot_ms": round(batch / ROBOTS, 4),
                        "mean_neighbours": round(neighbours, 2), "onnx_threads": 1,
