@@ -27,6 +27,8 @@ tracker_node:
       min_points_birth: 2          # smallest cluster that may start a new track
       max_extent_m: 1.0            # wider clusters are structure (walls), never moving objects
       disc_centre: true            # estimate a cluster's centre as a disc of robot.radius (fleet)
+      split_reach_m: 0.2           # a run covering several tracks' predicted discs is cut between
+                                   # them; returns within this of a disc surface belong to it
     background:
       point_tol_m: 0.12            # a return within this (+ range term) of the background is static
       point_tol_range_frac: 0.04   # range-proportional part of that tolerance
@@ -43,9 +45,9 @@ tracker_node:
     kalman:                        # IMM of two coordinated-turn filters (x, y, vx, vy, omega)
       accel_sigma: 0.3             # m/s^2, white-noise acceleration of the steady mode
       omega_accel_sigma: 0.2       # rad/s^2, white-noise angular acceleration, steady mode
-      manoeuvre_accel_sigma: 4.0   # m/s^2, the same for the manoeuvre mode (brake, start)
+      manoeuvre_accel_sigma: 2.0   # m/s^2, the same for the manoeuvre mode (brake, start)
       manoeuvre_omega_accel_sigma: 1.0  # rad/s^2, manoeuvre mode
-      p_manoeuvre_start: 0.05      # per-step probability steady -> manoeuvre
+      p_manoeuvre_start: 0.01      # per-step probability steady -> manoeuvre
       p_manoeuvre_end: 0.3         # per-step probability manoeuvre -> steady
       omega_max: 1.5               # rad/s, |omega| is clipped to this
       init_vel_sigma: 0.6          # m/s, velocity std of a newborn track
@@ -55,9 +57,11 @@ tracker_node:
       gate_chi2: 11.8              # Mahalanobis gate, chi-square with 2 dof (11.8 = 99.7 %)
       gate_max_m: 0.8              # and never further than this from the prediction
     lifecycle:
-      confirm_hits: 3              # a track is born (published) after this many associated scans
+      confirm_hits: 2              # a track is born (published) after this many associated scans
       tentative_timeout_s: 0.25    # an unconfirmed track dies when unseen this long
       confirmed_timeout_s: 1.0     # a confirmed track dies when unseen this long (occlusions)
-      output_max_coast_s: 0.15     # publish a track while unseen at most this long
+      output_max_coast_s: 0.0      # publish a track while unseen at most this long (0: only
+                                   # tracks seen in this scan; raise to keep occluded robots)
       min_displacement_m: 0.3      # motion evidence: a track must have moved this far to be
       require_motion_with_map: false   # dynamic; required without a map, optional with one
+      merge_distance_m: 0.25       # two tracks closer than this are one object: the younger goes

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 
+import giant_local_nav.models as models
 import numpy as np
 import onnx
 import pytest
 import torch
-from giant_local_nav import models
 from giant_local_nav.controller import LocalNavigator, Status
 from giant_local_nav.models import ModelError, resolve_model, shipped_model
 from giant_local_nav.network import ActorCritic, NetConfig, as_tensors, example_inputs, export_onnx
@@ -278,3 +278,21 @@ def test_controller_with_onnx_policy_and_neighbour_source_none(exported) -> None
     obs, _ = nav.observe([0, 1])
     np.testing.assert_allclose(cmds, np.clip(policy(obs), [0, -1], [1, 1])
                                * [CFG.v_max, CFG.w_max], atol=1e-6)
+
+
+
+@pytest.mark.parametrize(("modules", "banned"), [
+    ("giant_local_nav.node", "torch"),       # the node runs ONNX only
+    ("giant_local_nav.controller, giant_local_nav.onnx_policy, giant_local_nav.models, "
+     "giant_local_nav.network, giant_local_nav.bench.policy", "rclpy"),   # cores: no ROS
+])
+def test_import_boundaries(modules, banned) -> None:
+    import subprocess
+    import sys
+
+    code = (f"import sys, {modules}\n"
+            f"bad = [m for m in sys.modules if m.split('.')[0] == '{banned}']\n"
+            "assert not bad, bad[:5]")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr

@@ -37,3 +37,17 @@ def test_padding_mixed_robot_counts():
     s = b.scan()
     np.testing.assert_allclose(s[0, :4], World(scs[0]).scan(), atol=1e-9)
     assert np.all(s[0, 4:] == b.params.lidar.range_max)
+
+
+def test_reset_one_world_matches_fresh_world():
+    scs = [load_scenario("random", agents=6, seed=s) for s in (0, 1)]
+    b = BatchWorld(scs, capacity=(10, 20, 10))
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        b.step(np.stack([rng.uniform(0, 1, (2, 10)), rng.uniform(-1, 1, (2, 10))], axis=-1))
+    new = load_scenario("doorway", agents=9, seed=4)
+    b.reset_world(1, new)
+    assert b.steps[1] == 0 and b.steps[0] == 10
+    np.testing.assert_allclose(b.scan()[1, :9], World(new).scan(), atol=1e-9)
+    with pytest.raises(ValueError, match="does not fit"):
+        b.reset_world(0, load_scenario("random", agents=12, seed=0))

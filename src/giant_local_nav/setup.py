@@ -30,11 +30,13 @@ setup(
     entry_points={
         "console_scripts": [
             "local_nav_node = giant_local_nav.node:main",
+            "giant_train = giant_local_nav.training.train:main",
         ],
         "giant_bench.sections": [
             "planner = giant_local_nav.bench.planner:run",
             "tracker = giant_local_nav.bench.tracker:run",
             "policy = giant_local_nav.bench.policy:run",
+            "train = giant_local_nav.bench.train:run",
         ],
     },
 )

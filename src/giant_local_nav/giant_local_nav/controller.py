@@ -78,6 +78,7 @@ class LocalNavigator:
         self.use_neighbours = use_neighbours and self.needs_graph
         self.v_max = cfg.v_max if v_max is None else float(v_max)
         self.w_max = cfg.w_max if w_max is None else float(w_max)
+        self._lo, self._hi = np.array([0.0, -self.w_max]), np.array([self.v_max, self.w_max])
         self.resampler = ScanResampler(cfg)
         self.history = ScanHistory(n, cfg)
         self.scan_time = np.full(n, np.nan)
@@ -89,15 +90,36 @@ class LocalNavigator:
         self.plans: list[np.ndarray | None] = [None] * n   # None: none, (0, 2): no path
         self.points = [np.zeros((0, 2))] * n          # neighbours' closest points, world
         self.point_velocities = [np.zeros((0, 2))] * n  # their velocities, world
+        self._raw: dict[int, tuple[np.ndarray, tuple]] = {}   # scans not yet resampled
         self.counts: Counter[Status] = Counter()
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
                  range_min: float, range_max: float, t: float) -> None:
-        """Resample a scan into robot ``i``'s history (ValueError for an impossible scan)."""
-        self.history.push(self.resampler(ranges, angle_min, angle_increment, range_min,
-                                         range_max), i)
+        """Queue a scan for robot ``i``'s history (ValueError now for an impossible scan).
+
+        Resampling is deferred to the next ``step``/``observe`` so that the scans of all
+        robots sharing a sensor geometry are resampled in one vectorised call.
+        """
+        r = self.resampler.check(ranges, angle_min, angle_increment, range_min, range_max)
+        if i in self._raw:                      # a second scan before a step: keep both
+            self._push_scans()
+        self._raw[i] = (r, (r.shape[-1], float(angle_min), float(angle_increment),
+                            float(range_min), float(range_max)))
         self.scan_time[i] = t
+
+    def _push_scans(self) -> None:
+        """Resample the queued scans, grouped by geometry, into the histories."""
+        if not self._raw:
+            return
+        groups: dict[tuple, list[int]] = {}
+        for i, (_, geometry) in self._raw.items():
+            groups.setdefault(geometry, []).append(i)
+        for (_, a0, inc, rmin, rmax), robots in groups.items():
+            frames = self.resampler(np.stack([self._raw[i][0] for i in robots]), a0, inc,
+                                    rmin, rmax)
+            self.history.push(frames, np.asarray(robots, dtype=np.int64))
+        self._raw.clear()
 
     def set_odom(self, i: int, pose: Sequence[float], velocity: Sequence[float],
                  t: float) -> None:
@@ -156,6 +178,7 @@ class LocalNavigator:
     # ---------------------------------------------------------------- policy
     def observe(self, robots: Sequence[int]) -> tuple[dict[str, np.ndarray], RunningTarget]:
         """The batched observation of ``robots`` (all must be ready)."""
+        self._push_scans()
         idx = np.asarray(robots, dtype=np.int64)
         m = len(idx)
         poses = self.poses[idx]
@@ -197,9 +220,8 @@ class LocalNavigator:
                 for j in ready:
                     status[j] = Status.POLICY_ERROR
             else:
-                good = np.all(np.isfinite(actions), axis=1)
-                cmd = action_to_command(np.nan_to_num(actions), self.cfg)
-                np.clip(cmd, [0.0, -self.w_max], [self.v_max, self.w_max], out=cmd)
+                good = np.isfinite(actions).all(axis=1)
+                cmd = np.clip(action_to_command(actions, self.cfg), self._lo, self._hi)
                 cmds[ready] = np.where(good[:, None], cmd, 0.0)
                 for row in np.flatnonzero(~good):
                     status[ready[row]] = Status.BAD_OUTPUT

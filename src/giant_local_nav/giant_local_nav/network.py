@@ -60,6 +60,17 @@ class NetConfig:
     log_std_init: float = -1.0
 
 
+class MaxPool2x(nn.Module):
+    """Max-pool by 2 along the beams, as 2-D pooling of a (B, C, 1, L) view.
+
+    Identical to ``nn.MaxPool1d(2)``; exported this way because onnxruntime's 2-D pooling
+    kernel is markedly faster than its 1-D one (the pools were a fifth of inference time).
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return nn.functional.max_pool2d(x.unsqueeze(-2), (1, 2)).squeeze(-2)
+
+
 class LidarEncoder(nn.Module):
     """Conv1D encoder of ``in_frames`` LiDAR frames (B, in_frames, beams) -> (B, features)."""
 
@@ -69,10 +80,10 @@ class LidarEncoder(nn.Module):
         self.conv = nn.Sequential(
             nn.Conv1d(in_frames, c, kernel_size=5, stride=2, padding=2, padding_mode="circular"),
             nn.ReLU(),
-            nn.MaxPool1d(2),
+            MaxPool2x(),
             nn.Conv1d(c, c, kernel_size=3, stride=1, padding=1, padding_mode="circular"),
             nn.ReLU(),
-            nn.MaxPool1d(2),
+            MaxPool2x(),
         )
         length = ((beams - 1) // 2 + 1) // 2 // 2
         if length < 1:

@@ -39,6 +39,7 @@ from .params import NODE_NAME, from_block, local_nav_params
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 _THROTTLE_S = 5.0
+_STALE = (Status.STALE_SCAN, Status.STALE_ODOM, Status.STALE_NEIGHBOURS)
 
 
 def yaw_of(q) -> float:
@@ -130,7 +131,8 @@ class LocalNavNode(Node):
         self.pubs = [self._connect(i, ns) for i, ns in enumerate(self.namespaces)]
         self.create_timer(max(self.window, 0.01), self._on_timer)
         self.get_logger().info(
-            f"serving {n} robot(s) {self.namespaces} with {lp.variant} model {path} "
+            f"serving {n} robot(s) {[self._name(i) for i in range(n)]} with {lp.variant} "
+            f"model {path} "
             f"(neighbours: {lp.neighbour_source})")
 
     # ---------------------------------------------------------------- helpers
@@ -239,7 +241,9 @@ class LocalNavNode(Node):
             if s in (Status.OK, Status.AT_GOAL):
                 self.get_logger().info(f"{self._name(i)}: {s.value}")
             else:
-                self.get_logger().warning(f"{self._name(i)}: stopped ({s.value})")
+                hint = (f": input older than {self.stale_timeout} s (publisher and this node "
+                        "must share a clock: use_sim_time)" if s in _STALE else "")
+                self.get_logger().warning(f"{self._name(i)}: stopped ({s.value}){hint}")
         self.last_status[i] = s
 
     def stop_all(self) -> None:

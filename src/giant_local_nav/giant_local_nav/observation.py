@@ -6,24 +6,24 @@ once; the node batches all robots of its process); a single robot is a batch of 
 
 Layout (``LAYOUT_VERSION``; bump it when anything below changes, models record it):
 
-=========== ================ =============================================================
-input name  shape            features (all float32)
-=========== ================ =============================================================
-``scans``   (B, F, beams)    o_z: the last F = 3 scans resampled to the model's LiDAR
+============ =============== ============================================================
+input name   shape           features (all float32)
+============ =============== ============================================================
+``scans``    (B, F, beams)   o_z: the last F = 3 scans resampled to the model's LiDAR
                              (120 beams, 360 deg, 3.5 m), divided by range_max -> [0, 1];
                              no return = 1. Frame -1 is the current scan, 0 the oldest.
-``goal``    (B, 3)           o_g: final goal in local polar coordinates
+``goal``     (B, 3)          o_g: final goal in local polar coordinates
                              (min(r, clip) / range_max, cos(theta), sin(theta))
 ``velocity`` (B, 2)          o_v: (v / v_max, w / w_max) of the robot itself
-``path``    (B, 5)           o_gp: running target (min(r, clip) / range_max, cos, sin) and
+``path``     (B, 5)          o_gp: running target (min(r, clip) / range_max, cos, sin) and
                              the path's direction at the target relative to the heading
                              (cos(phi), sin(phi)); absent in the ``no_gp`` variant
-``nodes``   (B, K, 5)        o_C: one node per dynamic neighbour, nearest first: closest
+``nodes``    (B, K, 5)       o_C: one node per dynamic neighbour, nearest first: closest
                              point (r / range_max, cos, sin), velocity in the robot frame
                              (vx / v_max, vy / v_max); padded rows are zero; K is free
-``mask``    (B, K)           1 for a real node, 0 for padding (``nodes``/``mask`` are absent
+``mask``     (B, K)          1 for a real node, 0 for padding (``nodes``/``mask`` are absent
                              in the ``no_gnn`` variant)
-=========== ================ =============================================================
+============ =============== ============================================================
 
 Output ``action`` (B, 2): the policy's deterministic (mean) action in normalised units,
 v in (0, 1) and w in (-1, 1); ``action_to_command`` scales it by the robot limits.
@@ -278,12 +278,9 @@ class ScanResampler:
         self._plans[key] = plan
         return plan
 
-    def __call__(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
-                 range_min: float, range_max: float) -> np.ndarray:
-        """Resample ``ranges`` (..., n) to (..., beams) metres; leading axes are kept.
-
-        Raises ValueError naming the field for a geometry that cannot be a scan.
-        """
+    def check(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
+              range_min: float, range_max: float) -> np.ndarray:
+        """Validate one scan's geometry (ValueError naming the field); returns float32 ranges."""
         r = np.asarray(ranges, dtype=np.float32)
         if r.ndim < 1 or r.shape[-1] == 0:
             raise ValueError("ranges: a scan needs at least one beam")
@@ -291,6 +288,16 @@ class ScanResampler:
             raise ValueError(f"range_max must be finite and > 0, got {range_max}")
         if not (math.isfinite(range_min) and 0.0 <= range_min < range_max):
             raise ValueError(f"range_min must be in [0, range_max), got {range_min}")
+        self._plan(r.shape[-1], float(angle_min), float(angle_increment))
+        return r
+
+    def __call__(self, ranges: np.ndarray, angle_min: float, angle_increment: float,
+                 range_min: float, range_max: float) -> np.ndarray:
+        """Resample ``ranges`` (..., n) to (..., beams) metres; leading axes are kept.
+
+        Raises ValueError naming the field for a geometry that cannot be a scan.
+        """
+        r = self.check(ranges, angle_min, angle_increment, range_min, range_max)
         plan = self._plan(r.shape[-1], float(angle_min), float(angle_increment))
         no_return = np.float32(self.cfg.range_max)
         good = (r >= range_min) & (r <= range_max)      # False for NaN and +-inf
@@ -553,9 +560,11 @@ def build_observation(cfg: ObservationConfig, variant: str, frames: np.ndarray,
 
 def action_to_command(actions: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
     """Normalised actions (B, 2) -> (v, w) in m/s and rad/s, clipped to the robot limits."""
-    a = np.asarray(actions, dtype=np.float64)
-    return np.stack([np.clip(a[..., 0], 0.0, 1.0) * cfg.v_max,
-                     np.clip(a[..., 1], -1.0, 1.0) * cfg.w_max], axis=-1)
+    a = np.clip(np.asarray(actions, dtype=np.float64), _ACTION_LO, _ACTION_HI)
+    return a * np.array([cfg.v_max, cfg.w_max])
+
+
+_ACTION_LO, _ACTION_HI = np.array([0.0, -1.0]), np.array([1.0, 1.0])
 
 
 __all__ = [

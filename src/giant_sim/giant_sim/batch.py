@@ -23,9 +23,10 @@ from .world import ACTIVE, ARRIVED, COLLIDED
 FAR = 1e6  # padded robots live far away and are masked out everywhere
 
 
-def _pad(arrays: list[np.ndarray], width: int, fill: float) -> tuple[np.ndarray, np.ndarray]:
-    """Stack (k_i, width) arrays into (len, max k, width) plus a validity mask."""
-    k = max([len(a) for a in arrays] + [1])
+def _pad(arrays: list[np.ndarray], width: int, fill: float, capacity: int = 0
+         ) -> tuple[np.ndarray, np.ndarray]:
+    """Stack (k_i, width) arrays into (len, max(k, capacity), width) plus a validity mask."""
+    k = max([len(a) for a in arrays] + [1, capacity])
     out = np.full((len(arrays), k, width), fill)
     mask = np.zeros((len(arrays), k), dtype=bool)
     for i, a in enumerate(arrays):
@@ -38,8 +39,12 @@ class BatchWorld:
     """W independent worlds with up to N robots each, stepped in lockstep."""
 
     def __init__(self, scenarios: list[Scenario], *, seed: int = 0, noise: bool = False,
-                 params: SharedParams | None = None, substeps: int | None = None):
+                 params: SharedParams | None = None, substeps: int | None = None,
+                 capacity: tuple[int, int, int] = (0, 0, 0)):
+        """``capacity`` = (robots, segments, discs) to pad to at least, so that worlds can
+        later be replaced one at a time by ``reset_world`` with other scenarios."""
         self.params = params or shared_params()
+        self.capacity = capacity
         self.dt = self.params.robot.dt
         self.substeps = int(substeps or sim_params().substeps)
         self.noise = NoiseModel(self.params.noise, np.random.default_rng(seed), enabled=noise)
@@ -49,18 +54,44 @@ class BatchWorld:
         """(Re)start every world from the given scenarios."""
         self.scenarios = list(scenarios)
         self.W = len(scenarios)
-        self.poses, self.exists = _pad([s.starts for s in scenarios], 3, FAR)
-        self.goals, _ = _pad([s.goals for s in scenarios], 2, FAR)
+        cn, cs, cd = self.capacity
+        self.poses, self.exists = _pad([s.starts for s in scenarios], 3, FAR, cn)
+        self.goals, _ = _pad([s.goals for s in scenarios], 2, FAR, cn)
         self.poses[~self.exists] = FAR
         self.N = self.poses.shape[1]
-        self.segments, self.seg_mask = _pad([s.geometry.segments for s in scenarios], 4, FAR)
-        self.obstacles, self.obs_mask = _pad([s.geometry.discs for s in scenarios], 3, 1.0)
+        self.segments, self.seg_mask = _pad([s.geometry.segments for s in scenarios], 4, FAR, cs)
+        self.obstacles, self.obs_mask = _pad([s.geometry.discs for s in scenarios], 3, 1.0, cd)
         self.obstacles[~self.obs_mask] = [FAR, FAR, 1.0]
         self.radius = np.where(self.exists, self.params.robot.radius, 0.0)
         self.status = np.where(self.exists, ACTIVE, ARRIVED).astype(np.int8)
         self.event_time = np.full((self.W, self.N), np.nan)
         self.velocities = np.zeros((self.W, self.N, 2))
         self.steps = np.zeros(self.W, dtype=np.int64)
+
+    def reset_world(self, k: int, sc: Scenario) -> None:
+        """Restart world ``k`` from scenario ``sc`` (must fit the padded sizes)."""
+        n, s, d = sc.n, len(sc.geometry.segments), len(sc.geometry.discs)
+        if n > self.N or s > self.segments.shape[1] or d > self.obstacles.shape[1]:
+            raise ValueError(f"scenario {sc.name} ({n} robots, {s} segments, {d} discs) does "
+                             f"not fit the batch capacity ({self.N}, {self.segments.shape[1]}, "
+                             f"{self.obstacles.shape[1]})")
+        self.scenarios[k] = sc
+        self.exists[k] = np.arange(self.N) < n
+        self.poses[k] = FAR
+        self.poses[k, :n] = sc.starts
+        self.goals[k] = FAR
+        self.goals[k, :n] = sc.goals
+        self.segments[k] = FAR
+        self.segments[k, :s] = sc.geometry.segments
+        self.seg_mask[k] = np.arange(self.segments.shape[1]) < s
+        self.obstacles[k] = [FAR, FAR, 1.0]
+        self.obstacles[k, :d] = sc.geometry.discs
+        self.obs_mask[k] = np.arange(self.obstacles.shape[1]) < d
+        self.radius[k] = np.where(self.exists[k], self.params.robot.radius, 0.0)
+        self.status[k] = np.where(self.exists[k], ACTIVE, ARRIVED)
+        self.event_time[k] = np.nan
+        self.velocities[k] = 0.0
+        self.steps[k] = 0
 
     @property
     def time(self) -> np.ndarray:
@@ -122,17 +153,23 @@ class BatchWorld:
         self.velocities = c
         self.steps += 1
 
-    def scan(self) -> np.ndarray:
-        """True ranges (W, N, beams) for every robot (padded robots read max range)."""
-        discs = np.concatenate([np.concatenate([self.poses[..., :2], self.radius[..., None]],
-                                               axis=-1), self.obstacles], axis=1)
-        mask = np.concatenate([self.exists, self.obs_mask], axis=1)
-        self_index = np.broadcast_to(np.arange(self.N), (self.W, self.N))
-        out = lidar.scan(self.poses, self.params.lidar, discs=discs, disc_mask=mask,
-                         self_index=self_index, segments=self.segments, seg_mask=self.seg_mask)
-        out[~self.exists] = self.params.lidar.range_max
+    def scan(self, worlds: np.ndarray | None = None) -> np.ndarray:
+        """True ranges (W, N, beams) for every robot (padded robots read max range).
+
+        ``worlds`` restricts the scan to those world indices (then (len(worlds), N, beams)).
+        """
+        w = slice(None) if worlds is None else np.asarray(worlds)
+        poses, exists = self.poses[w], self.exists[w]
+        discs = np.concatenate([np.concatenate([poses[..., :2], self.radius[w][..., None]],
+                                               axis=-1), self.obstacles[w]], axis=1)
+        mask = np.concatenate([exists, self.obs_mask[w]], axis=1)
+        self_index = np.broadcast_to(np.arange(self.N), exists.shape)
+        out = lidar.scan(poses, self.params.lidar, discs=discs, disc_mask=mask,
+                         self_index=self_index, segments=self.segments[w],
+                         seg_mask=self.seg_mask[w])
+        out[~exists] = self.params.lidar.range_max
         return out
 
-    def observe_scans(self) -> np.ndarray:
+    def observe_scans(self, worlds: np.ndarray | None = None) -> np.ndarray:
         """Scans with the paper's LiDAR noise (when enabled)."""
-        return self.noise.lidar(self.scan(), self.params.lidar.range_max)
+        return self.noise.lidar(self.scan(worlds), self.params.lidar.range_max)

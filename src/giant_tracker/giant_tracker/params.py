@@ -112,6 +112,7 @@ class SegmentationParams:
     min_points_birth: int
     max_extent_m: float
     disc_centre: bool
+    split_reach_m: float
 
     def __post_init__(self) -> None:
         _positive("segmentation.gap_m", self.gap_m)
@@ -122,6 +123,7 @@ class SegmentationParams:
             raise ConfigError("segmentation.min_points_birth must be >= segmentation.min_points,"
                               f" got {self.min_points_birth} < {self.min_points}")
         _positive("segmentation.max_extent_m", self.max_extent_m)
+        _positive("segmentation.split_reach_m", self.split_reach_m)
 
 
 @dataclass(frozen=True)
@@ -209,6 +211,7 @@ class LifecycleParams:
     output_max_coast_s: float
     min_displacement_m: float
     require_motion_with_map: bool
+    merge_distance_m: float
 
     def __post_init__(self) -> None:
         if self.confirm_hits < 1:
@@ -217,6 +220,7 @@ class LifecycleParams:
         _positive("lifecycle.confirmed_timeout_s", self.confirmed_timeout_s)
         _non_negative("lifecycle.output_max_coast_s", self.output_max_coast_s)
         _non_negative("lifecycle.min_displacement_m", self.min_displacement_m)
+        _non_negative("lifecycle.merge_distance_m", self.merge_distance_m)
 
 
 @dataclass(frozen=True)

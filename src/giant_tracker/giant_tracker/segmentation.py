@@ -158,3 +158,36 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     crng = np.linalg.norm(crel, axis=1)
     bearing = crel / np.maximum(crng, 1e-9)[:, None]
     return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing, bearing_std)
+
+
+def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, radius: float,
+                    reach: float, min_width: float) -> np.ndarray:
+    """Split clusters that cover several tracked objects (robots passing close together).
+
+    Neighbouring robots a beam cannot separate form one run of returns; measured as one,
+    they drag one track to their middle and leave the other coasting on a stale velocity.
+    Only runs wider than ``min_width`` (more than one disc can explain) are considered. Each
+    of their returns is given to the track whose predicted disc surface (``centres``,
+    ``radius``) is nearest, if within ``reach``; the run is cut where that owner changes.
+    Isolated single-return changes are smoothed away so that one noisy return does not cut
+    a robot. Returns the new start indices.
+    """
+    m = len(xy)
+    if len(centres) < 2 or m < 2:
+        return starts
+    ends = np.append(starts[1:], m) - 1
+    wide = np.linalg.norm(xy[ends] - xy[starts], axis=1) > min_width
+    if not wide.any():
+        return starts
+    d = np.abs(np.linalg.norm(xy[:, None, :] - centres[None], axis=2) - radius)
+    owner = np.where(d.min(axis=1) < reach, np.argmin(d, axis=1), -1)
+    if m >= 3:  # a lone return between two of one owner belongs to that owner
+        lone = (owner[1:-1] != owner[:-2]) & (owner[:-2] == owner[2:])
+        owner[1:-1][lone] = owner[:-2][lone]
+    # Pairs of consecutive returns inside one wide run.
+    same = np.repeat(wide, np.diff(np.append(starts, m)))[:-1]
+    same[starts[1:] - 1] = False
+    cut = same & (owner[:-1] != owner[1:]) & (owner[:-1] >= 0) & (owner[1:] >= 0)
+    if not cut.any():
+        return starts
+    return np.union1d(starts, np.flatnonzero(cut) + 1).astype(np.int64)

@@ -34,7 +34,7 @@ from .background import AccumulatedBackground, MapBackground, icp_static_fractio
 from .ego import EgoFilter, wrap
 from .params import TrackerParams, load_params
 from .scan import Scan, ScanPoints, scan_to_world
-from .segmentation import Clusters, cluster_features, segment
+from .segmentation import Clusters, cluster_features, segment, split_by_tracks
 
 
 @dataclass
@@ -179,8 +179,9 @@ class Tracker:
                 near = np.linalg.norm(pts.xy[:, None, :] - X[None, conf, :2], axis=2)
                 static &= ~np.any(near < self.p.sensor.robot_radius + 0.1, axis=1)
 
+        est = np.array([tr.hits >= 2 for tr in self.tracks], dtype=bool)
         objects, clusters, structure = self._objects(pts, static, dist, tol, background, t,
-                                                     scan)
+                                                     scan, X[est, :2] if len(X) else X[:, :2])
         z, R = self._measurements(clusters, Pego)
         matched = self._associate_update(Xm, Pm, mu, X, P, z, R, clusters, t)
         assoc_tracks = list(self.tracks)
@@ -192,9 +193,12 @@ class Tracker:
         return StepResult(out, ego, why, len(pts), int(static.sum()), len(clusters))
 
     def _objects(self, pts: ScanPoints, static: np.ndarray, dist: np.ndarray, tol: np.ndarray,
-                 background: MapBackground | AccumulatedBackground, t: float, scan: Scan
-                 ) -> tuple[ScanPoints, Clusters, np.ndarray]:
+                 background: MapBackground | AccumulatedBackground, t: float, scan: Scan,
+                 predicted: np.ndarray) -> tuple[ScanPoints, Clusters, np.ndarray]:
         """Cluster the non-static returns and keep the clusters that may be objects.
+
+        ``predicted`` (K, 2): predicted centres of established tracks, used to split runs of
+        returns that cover several of them.
 
         Returns the object points (re-ordered into runs), their clusters and a mask over
         ``pts`` of returns judged structure (background by ICP, or too wide).
@@ -208,6 +212,10 @@ class Tracker:
         structure = np.zeros(len(pts), dtype=bool)
         if len(starts) == 0:
             return seg_pts, cluster_features(seg_pts, starts, 0.0), structure
+        if seg.disc_centre:
+            r = self.p.sensor.robot_radius
+            starts = split_by_tracks(seg_pts.xy, starts, predicted, r, seg.split_reach_m,
+                                     2.0 * r + seg.split_reach_m)
         src = keep[order]  # index into ``pts`` of every re-ordered point
         d_ord, tol_ord = sub_dist[order], sub_tol[order]
         count = np.diff(np.append(starts, len(seg_pts)))
@@ -307,9 +315,25 @@ class Tracker:
             self.tracks.append(tr)
 
     def _prune(self, t: float) -> None:
+        """Drop tracks unseen too long, and duplicates: two solid objects cannot have centres
+        closer than ``merge_distance_m``, so of two such tracks the younger goes."""
         lc = self.p.lifecycle
         self.tracks = [tr for tr in self.tracks if t - tr.last_t <= (
             lc.confirmed_timeout_s if tr.confirmed else lc.tentative_timeout_s)]
+        if len(self.tracks) < 2:
+            return
+        xy = np.stack([tr.x[:2] for tr in self.tracks])
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+        close = np.argwhere(np.triu(d < lc.merge_distance_m, k=1))
+        if len(close) == 0:
+            return
+        drop = set()
+        for a, b in close.tolist():
+            ta, tb = self.tracks[a], self.tracks[b]
+            # Keep the confirmed, then the older (first seen earlier) of the two.
+            key_a, key_b = (ta.confirmed, -ta.first_t), (tb.confirmed, -tb.first_t)
+            drop.add(b if key_a >= key_b else a)
+        self.tracks = [tr for k, tr in enumerate(self.tracks) if k not in drop]
 
     def _accumulate(self, pts: ScanPoints, static: np.ndarray, objects: ScanPoints,
                     structure: np.ndarray, cl: Clusters, matched: np.ndarray,

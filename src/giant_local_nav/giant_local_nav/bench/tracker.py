@@ -8,8 +8,8 @@ the tracker node gets ``/map``) on its noisy scan and odometry.
 
 Scoring, per observing robot and scan (CLEAR-MOT, Bernardin and Stiefelhagen 2008):
 
-- ground truth: the other robots whose centre is within the LiDAR range (3.5 m) and that at
-  least one beam of the noise-free scan hits (line of sight);
+- ground truth: the other robots within the LiDAR range (3.5 m) and in line of sight, i.e.
+  hit by at least one beam of the noise-free scan (so part of the robot is within range);
 - matching: a ground-truth robot keeps last scan's track if that track is still published
   and within 0.5 m (centre to centre); the rest are matched by an optimal assignment with a
   0.5 m gate;
@@ -97,8 +97,8 @@ class Score:
 
 def visible(poses: np.ndarray, radius: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
             i: int, range_max: float) -> np.ndarray:
-    """Indices of the robots that robot ``i`` sees: centre within range and hit by at least
-    one beam of its noise-free scan ``ranges``."""
+    """Indices of the robots that robot ``i`` sees: hit by at least one beam of its
+    noise-free scan ``ranges`` (which also puts them within range_max)."""
     hit = ranges < range_max
     if not np.any(hit):
         return np.zeros(0, dtype=np.int64)
@@ -107,8 +107,7 @@ def visible(poses: np.ndarray, radius: np.ndarray, ranges: np.ndarray, angles: n
     d = np.linalg.norm(pts[:, None, :] - poses[None, :, :2], axis=2) - radius[None]
     seen = np.any(np.abs(d) < 1e-3, axis=0)
     seen[i] = False
-    near = np.linalg.norm(poses[:, :2] - poses[i, :2], axis=1) <= range_max
-    return np.flatnonzero(seen & near)
+    return np.flatnonzero(seen)
 
 
 class Observer:

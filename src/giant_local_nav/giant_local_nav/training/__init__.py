@@ -1,0 +1,1 @@
+"""PPO training of the GIANT policy on many simulated worlds at once (``giant_train``)."""

@@ -1,0 +1,337 @@
+"""``giant_train``: behaviour-cloning warm start, then PPO, on many simulated worlds.
+
+Stages (``config/train.yaml``):
+
+1. ``bc`` -- DAgger warm start (ours, for sample efficiency on two CPU cores): the worlds are
+   driven by a mix of a privileged expert (the built-in potential-field controller following
+   the running target with the true pose) and the current policy; every visited state is
+   labelled with the expert's action and the actor's mean regresses onto the labels. The
+   expert's share of executed actions decays from ``beta_start`` to ``beta_end``.
+2. ``ppo`` -- the paper's PPO (Table I) from the warm-started actor, after a few value-only
+   updates so the critic starts from the policy's returns instead of noise.
+
+Every ``checkpoint_every`` updates and on Ctrl-C the full state (networks, optimisers,
+counters, the environment and its random generators) is saved atomically to
+``<output_dir>/checkpoint.pt``; ``--resume`` continues from it. A CSV log, PNG learning
+curves and, at the end, the exported ONNX model with its model card are written next to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from ..network import ActorCritic, as_tensors, export_onnx
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .config import TrainConfig, from_dict, load_train_config
+from .env import VecNavEnv
+from .ppo import Rollout, bc_update, gae, ppo_update
+
+CSV_FIELDS = ["update", "stage", "robot_steps", "wall_s", "steps_per_s", "reward_per_step",
+              "episodes", "success", "collision", "timeout", "return", "bc_loss",
+              "actor_loss", "critic_loss", "approx_kl", "clip_frac", "action_std"]
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+class Trainer:
+    """Owns the environment, the networks and the loop; ``run`` trains to the budgets."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, device: torch.device) -> None:
+        self.cfg, self.out, self.device = cfg, out, device
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.env = VecNavEnv(cfg, seed=cfg.seed)
+        self.model = ActorCritic(cfg.variant).to(device)
+        self.opt_actor = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.ppo.lr_actor)
+        self.opt_critic = torch.optim.Adam(self.model.critic.parameters(), lr=cfg.ppo.lr_critic)
+        self.opt_bc = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.bc.lr)
+        self.state: dict[str, Any] = {"update": 0, "bc_steps": 0, "ppo_steps": 0,
+                                      "ppo_updates": 0, "wall_s": 0.0}
+        self.interrupted = False
+
+    # ------------------------------------------------------------------ persistence
+    def checkpoint_payload(self) -> dict[str, Any]:
+        return {"config": self.cfg.to_dict(), "state": dict(self.state),
+                "model": self.model.state_dict(), "opt_actor": self.opt_actor.state_dict(),
+                "opt_critic": self.opt_critic.state_dict(), "opt_bc": self.opt_bc.state_dict(),
+                "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                "env": self.env}
+
+    def save(self) -> Path:
+        return save_checkpoint(self.out / "checkpoint.pt", self.checkpoint_payload())
+
+    def restore(self, payload: dict[str, Any]) -> None:
+        self.state = dict(payload["state"])
+        self.model.load_state_dict(payload["model"])
+        self.opt_actor.load_state_dict(payload["opt_actor"])
+        self.opt_critic.load_state_dict(payload["opt_critic"])
+        self.opt_bc.load_state_dict(payload["opt_bc"])
+        self.rng.bit_generator.state = payload["rng"]
+        torch.set_rng_state(payload["torch_rng"])
+        self.env = payload["env"]
+
+    # ------------------------------------------------------------------ one update
+    @torch.no_grad()
+    def policy(self, obs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sampled actions, their log-probabilities and the critic's values."""
+        t = as_tensors(obs, self.device)
+        dist, value = self.model(t)
+        a = dist.sample()
+        return (a.cpu().numpy(), dist.log_prob(a).sum(-1).cpu().numpy(),
+                value.cpu().numpy())
+
+    @torch.no_grad()
+    def value(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return self.model.critic(as_tensors(obs, self.device)).cpu().numpy()
+
+    def collect(self, steps: int) -> Rollout:
+        env = self.env
+        B = env.W * env.N
+        buf = {k: np.zeros((steps,) + v.shape, v.dtype) for k, v in env.obs.items()}
+        actions = np.zeros((steps, B, 2), np.float32)
+        logp, values, rewards, boot = (np.zeros((steps, B), np.float32) for _ in range(4))
+        alive, terminal, truncated = (np.zeros((steps, B), bool) for _ in range(3))
+        for t in range(steps):
+            for k, v in env.obs.items():
+                buf[k][t] = v
+            alive[t] = env.alive
+            a, lp, v = self.policy(env.obs)
+            actions[t], logp[t], values[t] = a, lp, v
+            s = env.step(a)
+            rewards[t], terminal[t], truncated[t] = s.reward, s.terminal, s.truncated
+            if s.final_obs is not None:
+                boot[t, s.final_idx] = self.value(s.final_obs)
+        return Rollout(buf, actions, logp, values, rewards, alive, terminal, truncated, boot,
+                       self.value(env.obs))
+
+    def bc_round(self) -> dict[str, float]:
+        bc, env = self.cfg.bc, self.env
+        frac = min(1.0, self.state["bc_steps"] / max(bc.robot_steps, 1.0))
+        beta = bc.beta_start + (bc.beta_end - bc.beta_start) * frac
+        obs_list, labels, n_alive = [], [], 0
+        for _ in range(bc.rollout_steps):
+            alive = env.alive
+            expert = env.expert_actions()
+            with torch.no_grad():
+                mine = self.model.actor(as_tensors(env.obs, self.device)).cpu().numpy()
+            use_expert = self.rng.random(len(expert)) < beta
+            obs_list.append({k: v[alive] for k, v in env.obs.items()})
+            labels.append(expert[alive].astype(np.float32))
+            n_alive += int(alive.sum())
+            env.step(np.where(use_expert[:, None], expert, mine))
+        obs = {k: np.concatenate([o[k] for o in obs_list]) for k in obs_list[0]}
+        loss = bc_update(self.model, self.opt_bc, obs, np.concatenate(labels), bc.epochs,
+                         bc.minibatch, self.rng, self.device)
+        self.state["bc_steps"] += n_alive
+        return {"stage": "bc", "robot_steps": n_alive, "bc_loss": loss,
+                "reward_per_step": float("nan")}
+
+    def ppo_round(self) -> dict[str, float]:
+        p = self.cfg.ppo
+        ro = self.collect(p.rollout_steps)
+        adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal,
+                       ro.truncated, ro.bootstrap, p.gamma, p.gae_lambda)
+        data = ro.flat_alive(adv, ret)
+        warm = self.state["ppo_updates"] >= p.critic_warmup_updates
+        stats = ppo_update(self.model, self.opt_actor, self.opt_critic, data, p, self.rng,
+                           self.device, actor=warm)
+        n = int(ro.alive.sum())
+        self.state["ppo_steps"] += n
+        self.state["ppo_updates"] += 1
+        return {"stage": "ppo" if warm else "critic", "robot_steps": n,
+                "reward_per_step": float(ro.rewards[ro.alive].mean()) if n else float("nan"),
+                **stats}
+
+    def done(self) -> bool:
+        return self.state["ppo_steps"] >= self.cfg.ppo.robot_steps
+
+    def step(self) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        row = (self.bc_round() if self.state["bc_steps"] < self.cfg.bc.robot_steps
+               else self.ppo_round())
+        dt = time.perf_counter() - t0
+        self.state["update"] += 1
+        self.state["wall_s"] += dt
+        st = self.env.pop_stats().rates()
+        row.update(update=self.state["update"], wall_s=round(self.state["wall_s"], 2),
+                   steps_per_s=round(row["robot_steps"] / dt, 1), episodes=st["episodes"],
+                   success=st["success"], collision=st["collision"], timeout=st["timeout"],
+                   action_std=float(self.model.actor.log_std.exp().mean()))
+        row["return"] = st["return"]
+        row["robot_steps"] = self.state["bc_steps"] + self.state["ppo_steps"]
+        return row
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, max_updates: int | None = None, progress: bool = True) -> int:
+        from tqdm import tqdm
+
+        total = self.cfg.bc.robot_steps + self.cfg.ppo.robot_steps
+        log = self.out / "train_log.csv"
+        new_log = not log.exists()
+        self.out.mkdir(parents=True, exist_ok=True)
+        previous = signal.signal(signal.SIGINT, self._on_sigint)
+        bar = tqdm(total=int(total), initial=int(self.state["bc_steps"] + self.state["ppo_steps"]),
+                   unit="step", disable=not progress, dynamic_ncols=True)
+        done_updates = 0
+        try:
+            with log.open("a", newline="") as f:
+                writer = csv.DictWriter(f, CSV_FIELDS, extrasaction="ignore")
+                if new_log:
+                    writer.writeheader()
+                while not self.done() and not self.interrupted:
+                    before = self.state["bc_steps"] + self.state["ppo_steps"]
+                    row = self.step()
+                    writer.writerow({k: (round(v, 5) if isinstance(v, float) else v)
+                                     for k, v in row.items()})
+                    f.flush()
+                    bar.update(int(row["robot_steps"] - before))
+                    bar.set_postfix(stage=row["stage"], succ=f"{row['success']:.2f}",
+                                    coll=f"{row['collision']:.2f}",
+                                    rew=f"{row['reward_per_step']:.3f}")
+                    done_updates += 1
+                    if self.state["update"] % self.cfg.checkpoint_every == 0:
+                        self.save()
+                    if max_updates is not None and done_updates >= max_updates:
+                        break
+        finally:
+            bar.close()
+            signal.signal(signal.SIGINT, previous)
+            self.save()
+        if self.interrupted:
+            print(f"giant_train: interrupted; checkpoint saved to {self.out / 'checkpoint.pt'}",
+                  file=sys.stderr)
+            return 130
+        return 0
+
+    def _on_sigint(self, signum: int, frame: object) -> None:
+        if self.interrupted:   # a second Ctrl-C: stop now (the finally block still saves)
+            raise KeyboardInterrupt
+        self.interrupted = True
+        print("\ngiant_train: Ctrl-C -- finishing this update, then saving a checkpoint",
+              file=sys.stderr)
+
+
+def plot_curves(log: Path, out: Path) -> Path | None:
+    """Learning curves (success / collision rates and reward per step) from the CSV log."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    with log.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    x = np.array([float(r["robot_steps"]) for r in rows]) / 1e6
+
+    def col(name: str) -> np.ndarray:
+        return np.array([float(r[name]) if r[name] not in ("", "nan") else np.nan for r in rows])
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
+    ax[0].plot(x, col("success"), label="success")
+    ax[0].plot(x, col("collision"), label="collision")
+    ax[0].set_xlabel("robot-steps (M)")
+    ax[0].set_ylim(0, 1)
+    ax[0].legend()
+    ax[1].plot(x, col("reward_per_step"), label="reward / step (PPO)")
+    ax[1].plot(x, col("bc_loss"), label="BC loss")
+    ax[1].set_xlabel("robot-steps (M)")
+    ax[1].legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
+                     last: dict | None) -> None:
+    lines = [f"# {path.stem} model card", "",
+             f"- variant: `{cfg.variant}`", f"- command: `giant_train {' '.join(argv)}`",
+             f"- seed: {cfg.seed}",
+             f"- robot-steps: {int(state['bc_steps'])} behaviour cloning (DAgger) + "
+             f"{int(state['ppo_steps'])} PPO",
+             f"- updates: {state['update']}", f"- wall time: {state['wall_s'] / 3600:.2f} h",
+             "- produced by this repository's `giant_train` "
+             "(giant_local_nav/training); config below", "",
+             "## Final training metrics", "", "```json", json.dumps(last or {}, indent=2), "```",
+             "", "## Config", "", "```json", json.dumps(cfg.to_dict(), indent=2), "```", ""]
+    path.write_text("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="giant_train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", help="training YAML (default config/train.yaml)")
+    ap.add_argument("--variant", choices=["giant", "no_gp", "no_gnn"])
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--output-dir")
+    ap.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    ap.add_argument("--max-updates", type=int, help="stop after this many updates (this run)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a config value, e.g. --set ppo.robot_steps=5e6")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        cfg = load_train_config(args.config)
+        d = cfg.to_dict()
+        for item in args.set:
+            key, _, value = item.partition("=")
+            node = d
+            *parents, leaf = key.split(".")
+            for p in parents:
+                node = node[p]
+            if leaf not in node:
+                raise KeyError(key)
+            node[leaf] = json.loads(value) if value[:1] in "[{\"" or value.replace(
+                ".", "", 1).replace("e", "", 1).replace("-", "").isdigit() else value
+        for k in ("variant", "seed"):
+            if getattr(args, k) is not None:
+                d[k] = getattr(args, k)
+        if args.output_dir:
+            d["output_dir"] = args.output_dir
+        cfg = from_dict(d)
+    except (KeyError, ValueError) as e:
+        print(f"giant_train: error: bad config or --set: {e}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(cfg.threads)
+    out = Path(cfg.output_dir)
+    trainer = Trainer(cfg, out, pick_device(cfg.device))
+    if args.resume:
+        try:
+            trainer.restore(load_checkpoint(out / "checkpoint.pt"))
+        except CheckpointError as e:
+            print(f"giant_train: error: {e}", file=sys.stderr)
+            return 2
+        print(f"giant_train: resumed at update {trainer.state['update']}", file=sys.stderr)
+    code = trainer.run(args.max_updates, progress=not args.no_progress)
+    plot_curves(out / "train_log.csv", out / "learning_curve.png")
+    if code == 0 and trainer.done():
+        model = out / f"{cfg.variant if cfg.variant != 'giant' else 'giant'}.onnx"
+        export_onnx(trainer.model.cpu(), model)
+        last = None
+        with (out / "train_log.csv").open() as f:
+            rows = list(csv.DictReader(f))
+            last = rows[-1] if rows else None
+        write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv, last)
+        print(f"giant_train: wrote {model}")
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

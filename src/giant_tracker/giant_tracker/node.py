@@ -1,0 +1,277 @@
+"""tracker_node: the ROS 2 adapter of :class:`giant_tracker.tracker.Tracker`.
+
+Per robot namespace ``ns`` it subscribes ``/<ns>/scan`` (sensor-data QoS) and
+``/<ns>/odom``, and publishes every scan ``/<ns>/tracked_clusters`` (PointCloud2 in the
+odometry frame, layout in :mod:`giant_tracker.cloud`; an empty cloud means "no dynamic
+neighbours") and ``/<ns>/tracked_clusters/markers`` (a cylinder and a velocity arrow per
+track, for RViz). ``/map`` (reliable, transient local), when ``node.use_map`` is true and a
+map arrives, becomes every robot's static background; until then static returns are
+accumulated.
+
+One process serves the robots named by ``robot_namespaces`` (or ``robot_0`` ..
+``robot_{num_robots-1}``); with neither, it serves one robot in its own namespace with
+relative topics. Every tunable is a ROS parameter declared with its default from
+``config/tracker.yaml`` (the node's --params-file) and ``config/robot.yaml``.
+
+Malformed messages never stop the node: they are dropped with a throttled warning naming
+the field. A scan without odometry close enough in time is not processed and nothing is
+published for it -- a consumer then sees stale data and stops, rather than being told
+"no neighbours" that nobody checked.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point
+from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import LaserScan, PointCloud2, PointField
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
+
+from . import cloud
+from .params import TrackerParams, flat_params, load_params, with_overrides
+from .scan import ScanError, make_scan
+from .tracker import StepResult, Tracker
+
+ODOM_BUFFER = 50  # odometry messages kept per robot for matching scan stamps
+
+
+def stamp_seconds(t: Time) -> float:
+    return float(t.sec) + 1e-9 * float(t.nanosec)
+
+
+def yaw_of(q) -> float:
+    """Heading of a quaternion (rotation about z)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def cloud_message(header: Header, result: StepResult) -> PointCloud2:
+    """The tracked_clusters PointCloud2 of one step (width = number of published tracks)."""
+    pts = cloud.pack(result.tracks)
+    msg = PointCloud2()
+    msg.header = header
+    msg.height = 1
+    msg.width = len(pts)
+    msg.fields = [PointField(name=n, offset=o, datatype=d, count=c) for n, o, d, c in cloud.FIELDS]
+    msg.is_bigendian = False
+    msg.point_step = cloud.POINT_STEP
+    msg.row_step = cloud.POINT_STEP * len(pts)
+    msg.data = pts.tobytes()
+    msg.is_dense = True
+    return msg
+
+
+def marker_message(header: Header, result: StepResult, radius: float, height: float
+                   ) -> MarkerArray:
+    """A DELETEALL, then a cylinder at the centre and a velocity arrow for every track."""
+    out = MarkerArray()
+    clear = Marker()
+    clear.header = header
+    clear.action = Marker.DELETEALL
+    out.markers.append(clear)
+    for tr in result.tracks:
+        hue = (tr.id * 0.618034) % 1.0
+        rgb = _hue_rgb(hue)
+        cyl = Marker()
+        cyl.header = header
+        cyl.ns = "tracks"
+        cyl.id = 2 * tr.id
+        cyl.type = Marker.CYLINDER
+        cyl.action = Marker.ADD
+        cyl.pose.position.x, cyl.pose.position.y = float(tr.centre[0]), float(tr.centre[1])
+        cyl.pose.position.z = 0.5 * height
+        cyl.pose.orientation.w = 1.0
+        cyl.scale.x = cyl.scale.y = 2.0 * radius
+        cyl.scale.z = height
+        cyl.color.r, cyl.color.g, cyl.color.b, cyl.color.a = (*rgb, 0.6)
+        out.markers.append(cyl)
+        arrow = Marker()
+        arrow.header = header
+        arrow.ns = "velocities"
+        arrow.id = 2 * tr.id + 1
+        arrow.type = Marker.ARROW
+        arrow.action = Marker.ADD
+        arrow.pose.orientation.w = 1.0
+        z = float(height)
+        arrow.points = [Point(x=float(tr.centre[0]), y=float(tr.centre[1]), z=z),
+                        Point(x=float(tr.centre[0] + tr.velocity[0]),
+                              y=float(tr.centre[1] + tr.velocity[1]), z=z)]
+        arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.04, 0.1, 0.1
+        arrow.color.r, arrow.color.g, arrow.color.b, arrow.color.a = (*rgb, 1.0)
+        out.markers.append(arrow)
+    return out
+
+
+def _hue_rgb(h: float) -> tuple[float, float, float]:
+    k = [(n + h * 6.0) % 6.0 for n in (5.0, 3.0, 1.0)]
+    return tuple(1.0 - max(0.0, min(x, 4.0 - x, 1.0)) for x in k)  # type: ignore[return-value]
+
+
+@dataclass
+class OdomSample:
+    t: float
+    pose: np.ndarray
+    twist: np.ndarray
+    frame: str
+
+
+@dataclass
+class RobotIO:
+    """One served robot: its tracker, odometry buffer and publishers."""
+
+    ns: str
+    tracker: Tracker
+    cloud_pub: object
+    marker_pub: object
+    default_frame: str
+    odom: deque = field(default_factory=lambda: deque(maxlen=ODOM_BUFFER))
+
+
+class TrackerNode(Node):
+    """Serves one or several robots; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__("tracker_node")
+        self.params = self._declare_params()
+        p = self.params
+        self.robots: list[RobotIO] = []
+        for ns in self._namespaces():
+            prefix = f"/{ns}/" if ns else ""
+            frame_ns = ns or self.get_namespace().strip("/")
+            io = RobotIO(ns=ns or frame_ns, tracker=Tracker(p),
+                         cloud_pub=self.create_publisher(PointCloud2,
+                                                         prefix + "tracked_clusters", 10),
+                         marker_pub=self.create_publisher(MarkerArray,
+                                                          prefix + "tracked_clusters/markers", 10),
+                         default_frame=f"{frame_ns}/odom" if frame_ns else "odom")
+            self.create_subscription(LaserScan, prefix + "scan",
+                                     lambda m, io=io: self._on_scan(io, m), qos_profile_sensor_data)
+            self.create_subscription(Odometry, prefix + "odom",
+                                     lambda m, io=io: self._on_odom(io, m), 20)
+            self.robots.append(io)
+        if p.node.use_map:
+            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            self.create_subscription(OccupancyGrid, p.node.map_topic, self._on_map, qos)
+        self.get_logger().info(
+            f"tracking for {[r.ns or '(own namespace)' for r in self.robots]}; map "
+            f"{'from ' + p.node.map_topic if p.node.use_map else 'not used'}")
+
+    # -- parameters ----------------------------------------------------------------------
+    def _declare_params(self) -> TrackerParams:
+        defaults = load_params()
+        self.declare_parameter("robot_namespaces", Parameter.Type.STRING_ARRAY,
+                               ParameterDescriptor(description="robot namespaces served"))
+        self.declare_parameter("num_robots", 0, ParameterDescriptor(
+            description="shorthand: robot_0 .. robot_{n-1} when robot_namespaces is empty"))
+        values = {}
+        for name, value in flat_params(defaults).items():
+            values[name] = self.declare_parameter(name, value).value
+        return with_overrides(defaults, values)
+
+    def _namespaces(self) -> list[str]:
+        names = self.get_parameter("robot_namespaces").value or []
+        names = [str(n).strip("/") for n in names if str(n).strip("/")]
+        n = int(self.get_parameter("num_robots").value or 0)
+        if not names and n > 0:
+            names = [f"robot_{i}" for i in range(n)]
+        return names or [""]
+
+    def _warn(self, text: str) -> None:
+        self.get_logger().warning(text, throttle_duration_sec=self.params.node.warn_throttle_s)
+
+    # -- callbacks -----------------------------------------------------------------------
+    def _on_odom(self, io: RobotIO, msg: Odometry) -> None:
+        try:
+            pos, q = msg.pose.pose.position, msg.pose.pose.orientation
+            pose = np.array([pos.x, pos.y, yaw_of(q)])
+            twist = np.array([msg.twist.twist.linear.x, msg.twist.twist.angular.z])
+            if not np.all(np.isfinite(pose)):
+                self._warn(f"[{io.ns}] odom: pose.pose has non-finite values; message dropped")
+                return
+            if not np.all(np.isfinite(twist)):
+                twist = None
+            io.odom.append(OdomSample(stamp_seconds(msg.header.stamp), pose, twist,
+                                      msg.header.frame_id or io.default_frame))
+        except Exception as e:  # a malformed message must never stop the node
+            self._warn(f"[{io.ns}] odom: dropped ({type(e).__name__}: {e})")
+
+    def _on_scan(self, io: RobotIO, msg: LaserScan) -> None:
+        try:
+            self._process_scan(io, msg)
+        except ScanError as e:
+            self._warn(f"[{io.ns}] scan rejected: {e}")
+        except Exception as e:  # a malformed message must never stop the node
+            self._warn(f"[{io.ns}] scan dropped ({type(e).__name__}: {e})")
+
+    def _process_scan(self, io: RobotIO, msg: LaserScan) -> None:
+        t = stamp_seconds(msg.header.stamp)
+        if not io.odom:
+            self._warn(f"[{io.ns}] scan at t={t:.2f}: no odometry received yet; not processed")
+            return
+        best = min(io.odom, key=lambda o: abs(o.t - t))
+        if abs(best.t - t) > self.params.node.odom_max_age_s:
+            self._warn(f"[{io.ns}] scan at t={t:.2f}: nearest odometry is {best.t - t:+.2f} s "
+                       f"away (node.odom_max_age_s = {self.params.node.odom_max_age_s}); "
+                       "not processed")
+            return
+        ranges = np.frombuffer(msg.ranges, dtype=np.float32).astype(float) \
+            if isinstance(msg.ranges, memoryview | bytes) else np.asarray(msg.ranges, float)
+        scan = make_scan(ranges, msg.angle_min, msg.angle_increment, msg.range_min,
+                         msg.range_max, msg.angle_max)
+        result = io.tracker.step(t, scan, best.pose, best.twist)
+        if result.reset:
+            self.get_logger().info(f"[{io.ns}] tracks cleared: {result.reset}")
+        header = Header(stamp=msg.header.stamp, frame_id=best.frame)
+        io.cloud_pub.publish(cloud_message(header, result))
+        io.marker_pub.publish(marker_message(header, result, self.params.sensor.robot_radius,
+                                             self.params.node.marker_height_m))
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            info = msg.info
+            w, h = int(info.width), int(info.height)
+            data = np.asarray(msg.data, dtype=np.int8)
+            if w <= 0 or h <= 0 or data.size != w * h:
+                self._warn(f"map: data has {data.size} cells, info says {w} x {h}; ignored")
+                return
+            yaw = yaw_of(info.origin.orientation)
+            if abs(yaw) > 1e-3:
+                self._warn(f"map: info.origin is rotated by {yaw:.3f} rad; only axis-aligned "
+                           "maps are supported; ignored")
+                return
+            origin = (info.origin.position.x, info.origin.position.y)
+            for io in self.robots:
+                io.tracker.set_map(data.reshape(h, w), float(info.resolution), origin)
+            self.get_logger().info(f"map {w} x {h} at {info.resolution} m/cell received")
+        except Exception as e:  # a malformed message must never stop the node
+            self._warn(f"map: ignored ({type(e).__name__}: {e})")
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = TrackerNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
