@@ -42,6 +42,12 @@ tracker_node:
       accum_min_hits: 4.0          # decayed hit count from which an accumulated cell is static
       accum_half_life_s: 20.0      # half-life of accumulated hits
       accum_grid_m: 40.0           # side of the square accumulation window (re-centred on demand)
+      accum_static_share: 0.3      # without a map, a cluster with this share of accumulated static
+                                   # returns is background (a newly seen part of a known surface)
+      free_margin_m: 0.15          # beams mark space free up to this (+ 3 sigma of range noise)
+                                   # short of their return
+      free_min_count: 2.0          # a cell seen free this often (decayed) ...
+      free_max_static_hits: 1.0    # ... and holding fewer static hits is "where beams passed"
     kalman:                        # IMM of two coordinated-turn filters (x, y, vx, vy, omega)
       accel_sigma: 0.3             # m/s^2, white-noise acceleration of the steady mode
       omega_accel_sigma: 0.2       # rad/s^2, white-noise angular acceleration, steady mode
@@ -65,3 +71,7 @@ tracker_node:
       min_displacement_m: 0.3      # motion evidence: a track must have moved this far to be
       require_motion_with_map: false   # dynamic; required without a map, optional with one
       merge_distance_m: 0.25       # two tracks closer than this are one object: the younger goes
+      free_space_hits: 2           # without a map, a track must also stand where beams passed
+                                   # (observed free space) in this many scans to be born
+      max_disc_misfit: 3.0         # ... and, with disc_centre, fit a disc of robot.radius with a
+                                   # mean normalised squared residual of at most this (~1 ideal)

@@ -21,7 +21,7 @@ neighbours) gets (0, 0) too -- an unsafe situation stops the robot, it never gue
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -54,10 +54,13 @@ class EpisodeContext:
 
     @classmethod
     def from_params(cls, geometry: StaticGeometry, n_robots: int,
-                    params: SharedParams | None = None, seed: int = 0) -> EpisodeContext:
-        """A context with the shared robot, LiDAR and episode constants of ``robot.yaml``."""
+                    params: SharedParams | None = None, seed: int = 0,
+                    robot: RobotParams | None = None) -> EpisodeContext:
+        """A context with the shared robot, LiDAR and episode constants of ``robot.yaml``
+        (``robot`` replaces the robot's, e.g. ``robot_params_for(policy, ...)``)."""
         p = params or shared_params()
-        return cls(geometry, int(n_robots), p.robot, p.lidar, p.episode.goal_tolerance, seed)
+        return cls(geometry, int(n_robots), robot or p.robot, p.lidar, p.episode.goal_tolerance,
+                   seed)
 
     @property
     def radius(self) -> float:
@@ -134,6 +137,11 @@ class Policy(Protocol):
     ``act`` returns (N, 2) commands (v, w) within the robot's limits; see the module
     docstring for the contract. A policy may keep per-robot state between steps (last
     command, LSTM state, ...); ``reset`` clears it.
+
+    Optional attribute ``robot_overrides`` (dict of ``RobotParams`` fields): limits the
+    method is evaluated with instead of robot.yaml's (the paper lets GA3C-CADRL turn at
+    5.23 rad/s). Whoever runs the policy builds the world and the context with
+    ``robot_params_for(policy, robot)``.
     """
 
     name: str
@@ -141,6 +149,18 @@ class Policy(Protocol):
     def reset(self, context: EpisodeContext) -> None: ...
 
     def act(self, step: StepInput) -> np.ndarray: ...
+
+
+def robot_params_for(policy: object, robot: RobotParams) -> RobotParams:
+    """``robot`` with the policy's ``robot_overrides`` applied (unchanged if it has none);
+    ValueError names an unknown field."""
+    overrides = dict(getattr(policy, "robot_overrides", None) or {})
+    known = {f.name for f in fields(RobotParams)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ValueError(f"{type(policy).__name__}.robot_overrides: unknown fields {unknown}; "
+                         f"accepted: {sorted(known)}")
+    return replace(robot, **overrides) if overrides else robot
 
 
 def usable_robots(step: StepInput) -> np.ndarray:

@@ -69,11 +69,15 @@ class MapBackground:
 
 
 class AccumulatedBackground:
-    """Static returns accumulated without a map, in a rolling square grid.
+    """Static returns and observed free space accumulated without a map, in a rolling grid.
 
     Each cell holds a hit count that halves every ``half_life_s``; a cell whose decayed
-    count reaches ``min_hits`` is static. The grid (``size_m`` a side) is re-centred on the
-    robot when it nears an edge, so memory stays bounded however far the robot drives.
+    count reaches ``min_hits`` is static. Each cell also counts how often a beam went
+    through it (free space): a return landing where beams used to pass, and where nothing
+    static was ever seen, can only come from something that moved there -- the evidence
+    that tells a robot from a piece of wall without a map. The grid (``size_m`` a side) is
+    re-centred on the robot when it nears an edge, so memory stays bounded however far the
+    robot drives.
     """
 
     _NEIGHBOURHOOD = 2  # cells searched either side of a point's cell
@@ -86,6 +90,8 @@ class AccumulatedBackground:
         self.n = max(int(math.ceil(size_m / resolution)), 8)
         self.hits = np.zeros((self.n, self.n), dtype=np.float32)
         self.stamp = np.zeros((self.n, self.n), dtype=np.float64)
+        self.free = np.zeros((self.n, self.n), dtype=np.float32)
+        self.free_stamp = np.zeros((self.n, self.n), dtype=np.float64)
         self.origin: np.ndarray | None = None
         k = np.arange(-self._NEIGHBOURHOOD, self._NEIGHBOURHOOD + 1)
         self._offsets = np.stack(np.meshgrid(k, k, indexing="ij"), -1).reshape(-1, 2)
@@ -93,6 +99,7 @@ class AccumulatedBackground:
     def clear(self) -> None:
         """Forget everything (after an odometry reset the old frame is meaningless)."""
         self.hits[:] = 0.0
+        self.free[:] = 0.0
         self.origin = None
 
     def recentre(self, centre: np.ndarray) -> None:
@@ -106,16 +113,17 @@ class AccumulatedBackground:
             return
         new = np.floor((centre - half) / self.resolution) * self.resolution
         shift = np.round((self.origin - new) / self.resolution).astype(int)
-        hits = np.zeros_like(self.hits)
-        stamp = np.zeros_like(self.stamp)
         sx, sy = shift
-        src_x = slice(max(0, -sx), min(self.n, self.n - sx))
-        dst_x = slice(max(0, sx), min(self.n, self.n + sx))
-        src_y = slice(max(0, -sy), min(self.n, self.n - sy))
-        dst_y = slice(max(0, sy), min(self.n, self.n + sy))
-        hits[dst_x, dst_y] = self.hits[src_x, src_y]
-        stamp[dst_x, dst_y] = self.stamp[src_x, src_y]
-        self.hits, self.stamp, self.origin = hits, stamp, new
+        src = (slice(max(0, -sx), min(self.n, self.n - sx)),
+               slice(max(0, -sy), min(self.n, self.n - sy)))
+        dst = (slice(max(0, sx), min(self.n, self.n + sx)),
+               slice(max(0, sy), min(self.n, self.n + sy)))
+        for name in ("hits", "stamp", "free", "free_stamp"):
+            old = getattr(self, name)
+            moved = np.zeros_like(old)
+            moved[dst] = old[src]
+            setattr(self, name, moved)
+        self.origin = new
 
     def _cells(self, xy: np.ndarray) -> np.ndarray:
         return np.floor((xy - self.origin) / self.resolution).astype(np.int64)
@@ -130,6 +138,49 @@ class AccumulatedBackground:
         i, j = np.divmod(flat, self.n)
         self.hits[i, j] = self.hits[i, j] * np.exp(-self.decay * (t - self.stamp[i, j])) + 1.0
         self.stamp[i, j] = t
+
+    def mark_free(self, origin: np.ndarray, dirs: np.ndarray, ends: np.ndarray, t: float) -> None:
+        """Count one free observation (per scan) in every cell the beams crossed: from the
+        sensor ``origin`` along unit ``dirs`` (B, 2) up to distances ``ends`` (B,)."""
+        if self.origin is None or len(dirs) == 0:
+            return
+        step = 0.7 * self.resolution
+        k = int(math.ceil(max(float(ends.max()), 0.0) / step))
+        if k <= 0:
+            return
+        s = step * (np.arange(k) + 0.5)
+        inside = s[None, :] < ends[:, None]
+        pts = origin + (s[None, :, None] * dirs[:, None, :])[inside]
+        ij = self._cells(pts)
+        ok = np.all((ij >= 0) & (ij < self.n), axis=1)
+        flat = np.unique(ij[ok, 0] * self.n + ij[ok, 1])
+        i, j = np.divmod(flat, self.n)
+        decay = np.exp(-self.decay * (t - self.free_stamp[i, j]))
+        self.free[i, j] = self.free[i, j] * decay + 1.0
+        self.free_stamp[i, j] = t
+
+    def seen_free(self, xy: np.ndarray, t: float, min_free: float, max_hits: float
+                  ) -> np.ndarray:
+        """Boolean (M,): each point's cell and its eight neighbours were seen free
+        ``min_free`` times (decayed) and hold fewer than ``max_hits`` static hits --
+        something moved into open space.
+
+        The neighbourhood matters: walls are thin, and beams passing round the end of one
+        mark the cells just behind it free; a noisy return on the wall's near face may land
+        in such a cell, but its neighbours on the near face were never seen free.
+        """
+        if self.origin is None or len(xy) == 0:
+            return np.zeros(len(xy), dtype=bool)
+        ij = self._cells(xy)
+        ok = np.all((ij >= 1) & (ij < self.n - 1), axis=1)
+        i, j = np.clip(ij[:, 0], 1, self.n - 2), np.clip(ij[:, 1], 1, self.n - 2)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                free = self.free[a, b] * np.exp(-self.decay * (t - self.free_stamp[a, b]))
+                hits = self.hits[a, b] * np.exp(-self.decay * (t - self.stamp[a, b]))
+                ok &= (free >= min_free) & (hits < max_hits)
+        return ok
 
     def nearest(self, xy: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(distance to the nearest static cell's surface, its centre); inf/NaN beyond two

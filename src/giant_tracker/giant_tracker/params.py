@@ -142,6 +142,10 @@ class BackgroundParams:
     accum_min_hits: float
     accum_half_life_s: float
     accum_grid_m: float
+    accum_static_share: float
+    free_margin_m: float
+    free_min_count: float
+    free_max_static_hits: float
 
     def __post_init__(self) -> None:
         _positive("background.point_tol_m", self.point_tol_m)
@@ -161,6 +165,12 @@ class BackgroundParams:
         _positive("background.accum_min_hits", self.accum_min_hits)
         _positive("background.accum_half_life_s", self.accum_half_life_s)
         _positive("background.accum_grid_m", self.accum_grid_m)
+        if not 0.0 < self.accum_static_share <= 1.0:
+            raise ConfigError("background.accum_static_share must be in (0, 1], got "
+                              f"{self.accum_static_share}")
+        _non_negative("background.free_margin_m", self.free_margin_m)
+        _positive("background.free_min_count", self.free_min_count)
+        _positive("background.free_max_static_hits", self.free_max_static_hits)
 
 
 @dataclass(frozen=True)
@@ -212,6 +222,8 @@ class LifecycleParams:
     min_displacement_m: float
     require_motion_with_map: bool
     merge_distance_m: float
+    free_space_hits: int
+    max_disc_misfit: float
 
     def __post_init__(self) -> None:
         if self.confirm_hits < 1:
@@ -221,6 +233,9 @@ class LifecycleParams:
         _non_negative("lifecycle.output_max_coast_s", self.output_max_coast_s)
         _non_negative("lifecycle.min_displacement_m", self.min_displacement_m)
         _non_negative("lifecycle.merge_distance_m", self.merge_distance_m)
+        if self.free_space_hits < 0:
+            raise ConfigError(f"lifecycle.free_space_hits must be >= 0, got {self.free_space_hits}")
+        _positive("lifecycle.max_disc_misfit", self.max_disc_misfit)
 
 
 @dataclass(frozen=True)

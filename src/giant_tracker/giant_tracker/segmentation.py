@@ -56,7 +56,10 @@ class Clusters:
     centroid, centre, closest: (C, 2) world points (centre: estimated object centre; closest:
     the return nearest to the sensor); extent: (C,) bounding-box diagonal; rng: (C,) distance
     from the sensor to the centre; bearing: (C, 2) unit vector sensor -> centre;
-    bearing_std: (C,) standard deviation of the centre's bearing (rad).
+    bearing_std: (C,) standard deviation of the centre's bearing (rad); is_disc: (C,) the
+    centre comes from the disc model (else from the centroid); disc_misfit: (C,) mean squared
+    normalised distance of the returns from that disc's circle (about 1 for a disc of radius
+    r under the range noise, larger for walls and other shapes; 0 without the disc model).
     """
 
     starts: np.ndarray
@@ -68,6 +71,8 @@ class Clusters:
     rng: np.ndarray
     bearing: np.ndarray
     bearing_std: np.ndarray
+    is_disc: np.ndarray
+    disc_misfit: np.ndarray
 
     def __len__(self) -> int:
         return len(self.starts)
@@ -102,7 +107,8 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     m = len(pts)
     if len(starts) == 0:
         z2, z1 = np.zeros((0, 2)), np.zeros(0)
-        return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2, z1)
+        return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2, z1,
+                        np.zeros(0, dtype=bool), z1)
     count = np.diff(np.append(starts, m))
     centroid = np.add.reduceat(pts.xy, starts, axis=0) / count[:, None]
     lo_xy = np.minimum.reduceat(pts.xy, starts, axis=0)
@@ -117,6 +123,8 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     rel = centroid - pts.origin
     cdist = np.maximum(np.linalg.norm(rel, axis=1), 1e-9)
     centre = centroid
+    is_disc = np.zeros(len(starts), dtype=bool)
+    misfit = np.zeros(len(starts))
     bearing_std = np.maximum(increment, extent / cdist) / math.sqrt(12.0)
     if disc_radius > 0.0 and increment > 0.0:
         r = disc_radius
@@ -154,10 +162,14 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         centre = np.where(is_disc[:, None], disc, centroid)
         bearing_std = np.where(is_disc, np.maximum(width, 0.1 * increment) / math.sqrt(12.0),
                                bearing_std)
+        resid = np.linalg.norm(pts.xy - disc[label], axis=1) - r
+        sig2 = (sigma_frac * pts.rng) ** 2 + 0.03 ** 2
+        misfit = np.add.reduceat(resid * resid / sig2, starts) / count
     crel = centre - pts.origin
     crng = np.linalg.norm(crel, axis=1)
     bearing = crel / np.maximum(crng, 1e-9)[:, None]
-    return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing, bearing_std)
+    return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing, bearing_std,
+                    is_disc, misfit)
 
 
 def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, radius: float,

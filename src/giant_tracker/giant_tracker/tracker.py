@@ -55,14 +55,19 @@ class Track:
     born_t: float = math.nan
     max_disp: float = 0.0
     closest_offset: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    is_disc: bool = False   # last seen as a disc of robot.radius (else: any shape)
+    free_hits: int = 0      # scans in which it stood where beams used to pass (no map)
+    misfit_sum: float = 0.0  # sum over updates of the cluster's disc misfit
 
 
 @dataclass(frozen=True)
 class TrackOutput:
     """One published dynamic track.
 
-    point: the cluster's return closest to the robot (world frame; while the track coasts
-    unseen, its last shape offset moved with the track); centre: the filtered object centre;
+    point: the cluster's point closest to the robot (world frame): for a cluster seen as a
+    disc of robot.radius, the disc's nearest point computed from the filtered centre (smooth,
+    not tied to where a beam happened to fall); otherwise the nearest return, moved with the
+    track while it coasts; centre: the filtered object centre;
     velocity: world-frame linear velocity (m/s); omega: turn rate (rad/s); velocity_robot:
     the velocity expressed in the robot's axes; range_m / bearing_rad: the closest point in
     polar coordinates relative to the robot; age_s: time since birth (confirmation);
@@ -183,54 +188,61 @@ class Tracker:
         objects, clusters, structure = self._objects(pts, static, dist, tol, background, t,
                                                      scan, X[est, :2] if len(X) else X[:, :2])
         z, R = self._measurements(clusters, Pego)
-        matched = self._associate_update(Xm, Pm, mu, X, P, z, R, clusters, t)
+        free = self._free_evidence(objects, clusters, t)
+        matched = self._associate_update(Xm, Pm, mu, X, P, z, R, clusters, free, t)
         assoc_tracks = list(self.tracks)
-        self._births(z, R, clusters, matched, t)
+        self._births(z, R, clusters, matched, free, t)
         self._prune(t)
         if self.map is None:
             self._accumulate(pts, static, objects, structure, clusters, matched, assoc_tracks, t)
+            self._mark_free(scan, ego)
         out = self._outputs(ego, t)
         return StepResult(out, ego, why, len(pts), int(static.sum()), len(clusters))
 
     def _objects(self, pts: ScanPoints, static: np.ndarray, dist: np.ndarray, tol: np.ndarray,
                  background: MapBackground | AccumulatedBackground, t: float, scan: Scan,
                  predicted: np.ndarray) -> tuple[ScanPoints, Clusters, np.ndarray]:
-        """Cluster the non-static returns and keep the clusters that may be objects.
+        """Cluster the returns and keep the clusters that may be objects.
 
-        ``predicted`` (K, 2): predicted centres of established tracks, used to split runs of
-        returns that cover several of them.
+        With a map, static returns are removed before clustering, so that a robot passing a
+        wall is not merged into it, and a leftover cluster near the map is tested by ICP.
+        Without one, all returns are clustered and a cluster partly on the accumulated
+        background is background: its other returns are a newly seen part of the same
+        surface, not something moving. ``predicted`` (K, 2): predicted centres of
+        established tracks, used to split runs of returns that cover several of them.
 
-        Returns the object points (re-ordered into runs), their clusters and a mask over
-        ``pts`` of returns judged structure (background by ICP, or too wide).
+        Returns the points (re-ordered into runs), the object clusters and a mask over
+        ``pts`` of returns judged structure (background, or too wide to be an object).
         """
         seg, b = self.p.segmentation, self.p.background
-        keep = np.flatnonzero(~static)
+        keep = np.flatnonzero(~static) if self.map is not None else np.arange(len(pts))
         sub = ScanPoints(pts.xy[keep], pts.beam[keep], pts.rng[keep], pts.dir[keep], pts.origin)
-        sub_dist, sub_tol = dist[keep], tol[keep]
         seg_pts, starts, order = segment(sub, len(scan.ranges), scan.full_circle, seg.gap_m,
                                          seg.gap_range_frac)
         structure = np.zeros(len(pts), dtype=bool)
         if len(starts) == 0:
             return seg_pts, cluster_features(seg_pts, starts, 0.0), structure
+        src = keep[order]  # index into ``pts`` of every re-ordered point
+        r = self.p.sensor.robot_radius
         if seg.disc_centre:
-            r = self.p.sensor.robot_radius
             starts = split_by_tracks(seg_pts.xy, starts, predicted, r, seg.split_reach_m,
                                      2.0 * r + seg.split_reach_m)
-        src = keep[order]  # index into ``pts`` of every re-ordered point
-        d_ord, tol_ord = sub_dist[order], sub_tol[order]
         count = np.diff(np.append(starts, len(seg_pts)))
         good = np.ones(len(starts), dtype=bool)
-        # Coarse level: a cluster lying near the background is tested by ICP.
-        near_bg = np.minimum.reduceat(d_ord < b.icp_inlier_m, starts) if len(starts) else []
-        for c in np.flatnonzero(near_bg):
-            s, e = starts[c], starts[c] + count[c]
-            frac = icp_static_fraction(seg_pts.xy[s:e], background, tol_ord[s:e], t,
-                                       b.icp_iterations, b.icp_max_shift_m, b.icp_max_rot_rad,
-                                       b.icp_inlier_m)
-            if frac >= b.static_fraction:
-                good[c] = False
-        feats = cluster_features(seg_pts, starts,
-                                 self.p.sensor.robot_radius if seg.disc_centre else 0.0,
+        if self.map is None:
+            share = np.add.reduceat(static[src].astype(float), starts) / count
+            good &= share < b.accum_static_share
+        else:
+            d_ord, tol_ord = dist[src], tol[src]
+            near_bg = np.minimum.reduceat((d_ord < b.icp_inlier_m).astype(np.int8), starts) > 0
+            for c in np.flatnonzero(near_bg):
+                s, e = starts[c], starts[c] + count[c]
+                frac = icp_static_fraction(seg_pts.xy[s:e], background, tol_ord[s:e], t,
+                                           b.icp_iterations, b.icp_max_shift_m,
+                                           b.icp_max_rot_rad, b.icp_inlier_m)
+                if frac >= b.static_fraction:
+                    good[c] = False
+        feats = cluster_features(seg_pts, starts, r if seg.disc_centre else 0.0,
                                  scan.ranges, scan.angle_increment, scan.full_circle,
                                  scan.range_max - self.p.scan.no_return_margin_m,
                                  self.p.sensor.lidar_sigma_frac)
@@ -260,9 +272,56 @@ class Tracker:
             self._model = (dt, imm.model(self.p.kalman, dt))
         return self._model[1]
 
+    def _free_evidence(self, objects: ScanPoints, cl: Clusters, t: float) -> np.ndarray:
+        """Per cluster: do most of its returns stand where beams passed before (no map)?"""
+        if self.map is not None or len(cl) == 0:
+            return np.zeros(len(cl), dtype=bool)
+        b = self.p.background
+        seen = self.accum.seen_free(objects.xy, t, b.free_min_count, b.free_max_static_hits)
+        label = np.full(len(objects), -1)
+        for c, (s, n) in enumerate(zip(cl.starts.tolist(), cl.count.tolist(), strict=True)):
+            label[s:s + n] = c
+        ok = label >= 0
+        frac = np.bincount(label[ok], weights=seen[ok], minlength=len(cl)) / cl.count
+        return frac >= 0.5
+
+    def _mark_free(self, scan: Scan, ego: np.ndarray) -> None:
+        """Record the space this scan's beams crossed.
+
+        Each beam stops short of its return by a margin covering range noise and ego-pose
+        error *perpendicular to the surface it hit*: a beam grazing a wall at a shallow angle
+        stops correspondingly earlier, or it would mark the space just in front of the wall
+        free and the wall's next noisy returns would look like something moving in.
+        """
+        b, sp = self.p.background, self.p.scan
+        r = scan.ranges
+        far = scan.range_max - sp.no_return_margin_m
+        if sp.max_range_m > 0.0:
+            far = min(far, sp.max_range_m)
+        with np.errstate(invalid="ignore"):
+            ret = np.isfinite(r) & (r >= scan.range_min) & (r < far) & (r > 0.0)
+            none = np.isposinf(r) | (np.isfinite(r) & (r >= far))
+        ang = ego[2] + scan.angles
+        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        rr = np.where(ret, r, far)
+        xy = ego[:2] + rr[:, None] * dirs
+        # Surface tangent from the neighbouring returns (head-on where there are none).
+        nxt, prv = np.roll(xy, -1, axis=0), np.roll(xy, 1, axis=0)
+        ok_n, ok_p = np.roll(ret, -1) & ret, np.roll(ret, 1) & ret
+        if not scan.full_circle and len(r):
+            ok_n[-1] = ok_p[0] = False
+        tangent = np.where(ok_n[:, None], nxt, xy) - np.where(ok_p[:, None], prv, xy)
+        tl = np.linalg.norm(tangent, axis=1)
+        cross = np.abs(dirs[:, 0] * tangent[:, 1] - dirs[:, 1] * tangent[:, 0])
+        sin_inc = np.where(tl > 1e-9, cross / np.maximum(tl, 1e-9), 1.0)
+        perp = b.free_margin_m + 3.0 * self.p.sensor.lidar_sigma_frac * rr
+        margin = np.where(ret, perp / np.maximum(sin_inc, 0.05), perp)
+        ends = np.where(ret, r, np.where(none, far, 0.0)) - margin
+        self.accum.mark_free(ego[:2], dirs, np.maximum(ends, 0.0), self.t or 0.0)
+
     def _associate_update(self, Xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, X: np.ndarray,
-                          P: np.ndarray, z: np.ndarray, R: np.ndarray, cl: Clusters, t: float
-                          ) -> np.ndarray:
+                          P: np.ndarray, z: np.ndarray, R: np.ndarray, cl: Clusters,
+                          free: np.ndarray, t: float) -> np.ndarray:
         """Assign clusters to the predicted tracks (combined IMM prediction X, P), update the
         matched ones and store every track's new state.
 
@@ -283,6 +342,9 @@ class Tracker:
                     tr.hits += 1
                     tr.last_t = t
                     tr.closest_offset = cl.closest[m] - z[m]
+                    tr.is_disc = bool(cl.is_disc[m])
+                    tr.free_hits += int(free[m])
+                    tr.misfit_sum += float(cl.disc_misfit[m])
         for k, tr in enumerate(self.tracks):
             tr.xm, tr.Pm, tr.mu, tr.x, tr.P = Xm[k], Pm[k], mu[k], X[k], P[k]
             tr.max_disp = max(tr.max_disp, float(np.linalg.norm(X[k, :2] - tr.first_pos)))
@@ -293,13 +355,20 @@ class Tracker:
         return matched
 
     def _moved_enough(self, tr: Track) -> bool:
+        """Motion evidence: moved ``min_displacement_m``; and, without a map, stood where
+        beams had passed in ``free_space_hits`` scans and (fleet prior on) looked like a
+        disc of robot.radius on average -- a piece of thin wall whose visible end slides as
+        the robot drives can pass the first two tests, never the third."""
         lc = self.p.lifecycle
-        if self.map is not None and not lc.require_motion_with_map:
-            return True
-        return tr.max_disp >= lc.min_displacement_m
+        if self.map is not None:
+            return not lc.require_motion_with_map or tr.max_disp >= lc.min_displacement_m
+        shape_ok = (not self.p.segmentation.disc_centre
+                    or tr.misfit_sum / tr.hits <= lc.max_disc_misfit)
+        return (tr.max_disp >= lc.min_displacement_m and tr.free_hits >= lc.free_space_hits
+                and shape_ok)
 
     def _births(self, z: np.ndarray, R: np.ndarray, cl: Clusters, matched: np.ndarray,
-                t: float) -> None:
+                free: np.ndarray, t: float) -> None:
         new = np.flatnonzero((matched < 0) & (cl.count >= self.p.segmentation.min_points_birth))
         if len(new) == 0:
             return
@@ -308,7 +377,8 @@ class Tracker:
         Xm0, Pm0, mu0 = imm.initial(X0, P0)
         for j, m in enumerate(new.tolist()):
             tr = Track(self.next_id, Xm0[j], Pm0[j], mu0[j], X0[j], P0[j], t, t, z[m].copy(),
-                       closest_offset=cl.closest[m] - z[m])
+                       closest_offset=cl.closest[m] - z[m], is_disc=bool(cl.is_disc[m]),
+                       free_hits=int(free[m]), misfit_sum=float(cl.disc_misfit[m]))
             self.next_id += 1
             if self.p.lifecycle.confirm_hits <= 1 and self._moved_enough(tr):
                 tr.confirmed, tr.born_t = True, t
@@ -362,7 +432,11 @@ class Tracker:
             if not tr.confirmed or t - tr.last_t > self.p.lifecycle.output_max_coast_s:
                 continue
             centre = tr.x[:2].copy()
-            point = centre + tr.closest_offset
+            if tr.is_disc:  # the disc's point nearest the robot, from the filtered centre
+                u = centre - ego[:2]
+                point = centre - self.p.sensor.robot_radius * u / max(np.hypot(*u), 1e-9)
+            else:           # the cluster's nearest return, moved with the track
+                point = centre + tr.closest_offset
             rel = point - ego[:2]
             vel = tr.x[2:4].copy()
             out.append(TrackOutput(

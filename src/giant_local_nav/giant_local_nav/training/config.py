@@ -88,8 +88,17 @@ def _build(cls: type, data: dict[str, Any], where: str) -> Any:
             else known[name].default
         if is_dataclass(default):
             kwargs[name] = _build(type(default), value, f"{where}.{name}")
-        elif isinstance(default, float) and isinstance(value, int | float):
-            kwargs[name] = float(value)
+        elif isinstance(default, bool) or not isinstance(default, int | float):
+            kwargs[name] = value
+        elif isinstance(value, int | float | str) and not isinstance(value, bool):
+            # PyYAML reads "1.0e6" (no sign in the exponent) as a string: accept it as a number.
+            try:
+                kwargs[name] = type(default)(float(value)) if isinstance(default, int) \
+                    else float(value)
+            except ValueError as e:
+                raise ConfigError(f"{where}.{name}: expected a number, got {value!r}") from e
+            if isinstance(default, int) and float(value) != int(float(value)):
+                raise ConfigError(f"{where}.{name}: expected an integer, got {value!r}")
         else:
             kwargs[name] = value
     return cls(**kwargs)

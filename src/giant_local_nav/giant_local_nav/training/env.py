@@ -109,6 +109,16 @@ class VecNavEnv:
         self.obs_poses = np.zeros((self.W * self.N, 3))
         self.obs = self._observe()
 
+    def __getstate__(self) -> dict:
+        """Checkpoints pickle the environment; the planner (compiled tcod graph) is rebuilt."""
+        state = dict(self.__dict__)
+        state.pop("planner", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.planner = GlobalPlanner()
+
     # ------------------------------------------------------------------ scenarios and paths
     def _sample_scenario(self) -> Scenario:
         for _ in range(20):
@@ -167,7 +177,7 @@ class VecNavEnv:
         self.target[slots] = target.point
         self.obs_poses[slots] = flat_poses
         pts, nvel, valid = disc_neighbours(poses[..., :2], wvel, self.sp.robot.radius,
-                                           present=bw.active[widx])
+                                           present=bw.exists[widx])
         m = max(N - 1, 0)
         graph = neighbour_graph(pts.reshape(len(slots), m, 2), nvel.reshape(len(slots), m, 2),
                                 flat_poses, self.obs_cfg, valid.reshape(len(slots), m))

@@ -95,7 +95,7 @@ def ppo_update(model: ActorCritic, opt_actor: torch.optim.Optimizer,
             critic_loss.backward()
             nn.utils.clip_grad_norm_(model.critic.parameters(), cfg.max_grad_norm)
             opt_critic.step()
-            stats["critic_loss"] += float(critic_loss)
+            stats["critic_loss"] += critic_loss.item()
             if actor:
                 dist = model.actor.distribution(obs)
                 logp = dist.log_prob(mb["actions"]).sum(-1)
@@ -110,7 +110,7 @@ def ppo_update(model: ActorCritic, opt_actor: torch.optim.Optimizer,
                 with torch.no_grad():
                     stats["approx_kl"] += float(((ratio - 1) - torch.log(ratio)).mean())
                     stats["clip_frac"] += float(((ratio - 1).abs() > cfg.clip).float().mean())
-                stats["actor_loss"] += float(actor_loss)
+                stats["actor_loss"] += actor_loss.item()
             count += 1
     return {k: v / max(count, 1) for k, v in stats.items()}
 
@@ -131,6 +131,6 @@ def bc_update(model: ActorCritic, opt_actor: torch.optim.Optimizer, obs: dict[st
             opt_actor.zero_grad()
             loss.backward()
             opt_actor.step()
-            total += float(loss)
+            total += loss.item()
             count += 1
     return total / max(count, 1)

@@ -170,7 +170,7 @@ class Trainer:
         row.update(update=self.state["update"], wall_s=round(self.state["wall_s"], 2),
                    steps_per_s=round(row["robot_steps"] / dt, 1), episodes=st["episodes"],
                    success=st["success"], collision=st["collision"], timeout=st["timeout"],
-                   action_std=float(self.model.actor.log_std.exp().mean()))
+                   action_std=self.model.actor.log_std.exp().mean().item())
         row["return"] = st["return"]
         row["robot_steps"] = self.state["bc_steps"] + self.state["ppo_steps"]
         return row

@@ -1,0 +1,46 @@
+"""``giant_bench train``: training throughput on this machine, in robot-steps per second.
+
+collect: the policy drives ``env.worlds`` worlds (simulation, observations, actor and critic
+forward passes) for one rollout. end_to_end: the same rollout plus the PPO update with the
+paper's 10 epochs. Robot-steps count robots that acted (finished robots waiting for their
+world to restart are not counted).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from ..training.config import load_train_config
+from ..training.ppo import gae, ppo_update
+from ..training.train import Trainer, pick_device
+
+
+def run(rollouts: int = 2) -> dict:
+    cfg = load_train_config()
+    torch.set_num_threads(cfg.threads)
+    trainer = Trainer(cfg, out=None, device=pick_device(cfg.device))
+    trainer.collect(4)  # warm-up: imports, first allocations
+    p = cfg.ppo
+    collect_s = update_s = 0.0
+    steps = 0
+    for _ in range(rollouts):
+        t0 = time.perf_counter()
+        ro = trainer.collect(p.rollout_steps)
+        t1 = time.perf_counter()
+        adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal,
+                       ro.truncated, ro.bootstrap, p.gamma, p.gae_lambda)
+        ppo_update(trainer.model, trainer.opt_actor, trainer.opt_critic,
+                   ro.flat_alive(adv, ret), p, np.random.default_rng(0), trainer.device)
+        t2 = time.perf_counter()
+        collect_s += t1 - t0
+        update_s += t2 - t1
+        steps += int(ro.alive.sum())
+    return {"train": {
+        "collect_robot_steps_per_s": round(steps / collect_s, 1),
+        "end_to_end_robot_steps_per_s": round(steps / (collect_s + update_s), 1),
+        "worlds": cfg.env.worlds, "robot_slots": cfg.env.worlds * cfg.env.max_robots,
+        "ppo_epochs": p.epochs, "device": str(trainer.device), "threads": cfg.threads,
+    }}

@@ -1,0 +1,61 @@
+"""The GIANT policy (ONNX) behind the ``policy_api.Policy`` interface, for the harness.
+
+It is the node's own core -- ``controller.LocalNavigator`` fed with what the node would
+receive -- so an in-process evaluation measures what ``local_nav_node`` does on DDS.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..controller import LocalNavigator
+from ..lidar_layout import sim_scan_geometry
+from ..models import resolve_model
+from ..observation import ObservationConfig
+from ..onnx_policy import OnnxPolicy
+from ..params import local_nav_params
+from ..policy_api import EpisodeContext, StepInput
+
+
+class GiantPolicy:
+    """``variant`` in giant / no_gp / no_gnn; ``model`` a path or None for the shipped one."""
+
+    def __init__(self, variant: str = "giant", model: str | Path | None = None,
+                 threads: int = 1) -> None:
+        self.variant = variant
+        self.name = {"giant": "giant", "no_gp": "giant-no-gp", "no_gnn": "giant-no-gnn"}[variant]
+        self.cfg = ObservationConfig.default()
+        self.path = resolve_model(model, variant)
+        self.onnx = OnnxPolicy(self.path, self.cfg, variant, threads=threads)
+        self.nav: LocalNavigator | None = None
+
+    def reset(self, context: EpisodeContext) -> None:
+        lp = local_nav_params()
+        self.context = context
+        self.nav = LocalNavigator(context.n_robots, self.onnx, self.cfg, self.variant,
+                                  goal_tolerance=context.goal_tolerance,
+                                  stale_timeout_s=lp.stale_timeout_s,
+                                  v_max=context.robot.v_max, w_max=context.robot.w_max)
+        self.geometry = sim_scan_geometry(context.lidar)
+
+    def act(self, step: StepInput) -> np.ndarray:
+        nav = self.nav
+        assert nav is not None, "reset() before act()"
+        t = float(step.time)
+        a0, inc, rmin, rmax = self.geometry
+        for i in range(step.n):
+            nav.set_scan(i, step.scans[i], a0, inc, rmin, rmax, t)
+            if np.all(np.isfinite(step.poses[i])) and np.all(np.isfinite(step.velocities[i])):
+                nav.set_odom(i, step.poses[i], step.velocities[i], t)
+            nav.set_goal(i, step.goals[i])
+            nav.set_plan(i, step.paths[i])
+            nb = np.asarray(step.neighbours[i], dtype=float).reshape(-1, 4)
+            ok = np.all(np.isfinite(nb), axis=1)
+            nav.set_neighbours(i, nb[ok, :2], nb[ok, 2:], t)
+        robots = np.flatnonzero(step.active)
+        cmds = np.zeros((step.n, 2))
+        if len(robots):
+            cmds[robots], _ = nav.step(robots.tolist(), t)
+        return cmds

@@ -1,0 +1,75 @@
+"""The paper's metrics (as its public code computes them), per robot and aggregated.
+
+* success: reached the goal within the time limit (120 s) without collision;
+  collision: touched anything; stuck: neither. Rates are over all robots of all episodes.
+* extra time (s): mean travel time, where a robot that collided or got stuck counts the
+  full time limit, minus the mean A* path length travelled at 1 m/s.
+* average speed (m/s): mean |v| over the steps each robot was travelling (until it arrived,
+  collided or the episode ended).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from giant_sim.world import ARRIVED, COLLIDED
+
+SUCCESS, COLLISION, STUCK = "success", "collision", "stuck"
+REFERENCE_SPEED = 1.0  # m/s: the A* path length is converted to time at this speed
+
+
+@dataclass(frozen=True)
+class RobotRecord:
+    """One robot's outcome in one episode."""
+
+    outcome: str
+    travel_time_s: float
+    astar_length_m: float
+    avg_speed_mps: float
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def robot_records(status: np.ndarray, event_time: np.ndarray, speeds: np.ndarray,
+                  travelling: np.ndarray, astar_lengths: np.ndarray, max_time_s: float
+                  ) -> list[RobotRecord]:
+    """Records of the N robots of an episode.
+
+    ``status`` (N,) final World statuses, ``event_time`` (N,) their event times,
+    ``speeds`` (T, N) |v| commanded at each step and ``travelling`` (T, N) whether the robot
+    was still moving at that step, ``astar_lengths`` (N,) metres.
+    """
+    out = []
+    for i in range(len(status)):
+        if status[i] == ARRIVED and event_time[i] <= max_time_s + 1e-9:
+            outcome, t = SUCCESS, float(event_time[i])
+        elif status[i] == COLLIDED:
+            outcome, t = COLLISION, float(max_time_s)
+        else:
+            outcome, t = STUCK, float(max_time_s)
+        moving = travelling[:, i]
+        speed = float(np.mean(np.abs(speeds[moving, i]))) if np.any(moving) else 0.0
+        out.append(RobotRecord(outcome, t, float(astar_lengths[i]), speed))
+    return out
+
+
+def aggregate(records: list[RobotRecord]) -> dict[str, float]:
+    """``success_rate``, ``collision_rate``, ``stuck_rate`` (fractions), ``extra_time_s``,
+    ``avg_speed_mps`` over every robot of every episode."""
+    if not records:
+        nan = float("nan")
+        return {"robots": 0, "success_rate": nan, "collision_rate": nan, "stuck_rate": nan,
+                "extra_time_s": nan, "avg_speed_mps": nan}
+    outcome = np.array([r.outcome for r in records])
+    travel = np.array([r.travel_time_s for r in records])
+    length = np.array([r.astar_length_m for r in records])
+    return {
+        "robots": len(records),
+        "success_rate": float(np.mean(outcome == SUCCESS)),
+        "collision_rate": float(np.mean(outcome == COLLISION)),
+        "stuck_rate": float(np.mean(outcome == STUCK)),
+        "extra_time_s": float(travel.mean() - (length / REFERENCE_SPEED).mean()),
+        "avg_speed_mps": float(np.mean([r.avg_speed_mps for r in records])),
+    }

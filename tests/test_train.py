@@ -1,0 +1,138 @@
+"""Training pipeline: reward terms, GAE, PPO updates, checkpoints and export (no long runs)."""
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from giant_local_nav.network import ActorCritic, as_tensors, export_onnx  # noqa: E402
+from giant_local_nav.observation import ObservationConfig  # noqa: E402
+from giant_local_nav.onnx_policy import OnnxPolicy  # noqa: E402
+from giant_local_nav.training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
+from giant_local_nav.training.config import RewardConfig, from_dict  # noqa: E402
+from giant_local_nav.training.ppo import gae, ppo_update  # noqa: E402
+from giant_local_nav.training.reward import reward, social_distance  # noqa: E402
+from giant_local_nav.training.train import Trainer  # noqa: E402
+from giant_sim.params import ConfigError  # noqa: E402
+
+R = RewardConfig()
+
+
+def tiny_config(tmp_path, **ppo):
+    return from_dict({"seed": 3, "threads": 1, "output_dir": str(tmp_path),
+                      "env": {"worlds": 2, "max_robots": 4,
+                              "robots": {n: [2, 4] for n in ("random", "circle", "plus",
+                                                             "doorway", "room", "hallway")}},
+                      "bc": {"robot_steps": 0},
+                      "ppo": {"rollout_steps": 8, "minibatch": 16, "epochs": 2,
+                              "critic_warmup_updates": 0, **ppo}})
+
+
+def test_reward_terms():
+    z = np.zeros(1, bool)
+    t = np.array([[2.0, 0.0]])
+    # Progress toward the shown target: 0.1 m closer -> 2.5 * 0.1.
+    r = reward(R, z, z, np.array([[0.0, 0.0]]), np.array([[0.1, 0.0]]), t, np.array([np.inf]))
+    assert r[0] == pytest.approx(0.25)
+    # Moving away is penalised symmetrically; a moving target: the same target for both.
+    r = reward(R, z, z, np.array([[1.0, 0.0]]), np.array([[0.9, 0.0]]), t, np.array([np.inf]))
+    assert r[0] == pytest.approx(-0.25)
+    # Social: 0.15 m from another robot's surface, PS 0.3 -> -0.25 * 0.5, plus no progress.
+    p = np.array([[0.0, 0.0]])
+    r = reward(R, z, z, p, p, t, np.array([0.15]))
+    assert r[0] == pytest.approx(-0.125)
+    assert reward(R, z, z, p, p, t, np.array([0.31]))[0] == 0.0
+    # Terminal rewards replace the shaping terms.
+    o = np.ones(1, bool)
+    assert reward(R, o, z, p, p + 0.1, t, np.array([0.1]))[0] == 15.0
+    assert reward(R, z, o, p, p + 0.1, t, np.array([0.1]))[0] == -25.0
+
+
+def test_social_distance_surfaces():
+    pos = np.array([[[0.0, 0.0], [1.0, 0.0], [5.0, 0.0]]])
+    present = np.array([[True, True, False]])
+    d = social_distance(pos, present, 0.2)
+    np.testing.assert_allclose(d[0, :2], [0.6, 0.6])
+
+
+def test_gae_hand_computed_with_truncation():
+    g, lam = 0.9, 0.5
+    r = np.array([[1.0], [2.0], [3.0]])
+    v = np.array([[0.5], [1.0], [1.5]])
+    alive = np.ones((3, 1), bool)
+    term = np.zeros((3, 1), bool)
+    trunc = np.array([[False], [False], [True]])
+    boot = np.array([[0.0], [0.0], [4.0]])
+    adv, ret = gae(r, v, np.array([100.0]), alive, term, trunc, boot, g, lam)
+    d2 = 3.0 + g * 4.0 - 1.5         # truncated: bootstrap from V(final obs), not 0
+    d1 = 2.0 + g * 1.5 - 1.0
+    d0 = 1.0 + g * 1.0 - 0.5
+    a2, a1 = d2, d1 + g * lam * d2
+    np.testing.assert_allclose(adv[:, 0], [d0 + g * lam * a1, a1, a2], rtol=1e-6)
+    np.testing.assert_allclose(ret, adv + v, rtol=1e-6)
+    # Terminal: no bootstrap at all; dead slots contribute nothing.
+    adv_t, _ = gae(r, v, np.array([100.0]), alive, trunc, term, boot, g, lam)
+    assert adv_t[2, 0] == pytest.approx(3.0 - 1.5)
+    dead = alive.copy()
+    dead[1] = False
+    adv_d, _ = gae(r, v, np.array([0.0]), dead, term, trunc, boot, g, lam)
+    assert adv_d[1, 0] == 0.0
+
+
+def test_ppo_updates_lower_loss_and_stay_finite(tmp_path):
+    tr = Trainer(tiny_config(tmp_path), tmp_path, torch.device("cpu"))
+    ro = tr.collect(8)
+    p = tr.cfg.ppo
+    adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal, ro.truncated,
+                   ro.bootstrap, p.gamma, p.gae_lambda)
+    data = ro.flat_alive(adv, ret)
+    assert len(data["adv"]) > 20
+    losses = [ppo_update(tr.model, tr.opt_actor, tr.opt_critic, data, p,
+                         np.random.default_rng(0), tr.device)["critic_loss"] for _ in range(6)]
+    assert losses[-1] < losses[0]
+    assert all(torch.isfinite(q).all() for q in tr.model.parameters())
+
+
+def test_resume_reproduces_next_update(tmp_path):
+    a = Trainer(tiny_config(tmp_path / "a"), tmp_path / "a", torch.device("cpu"))
+    a.step()
+    a.save()
+    a.step()
+    b = Trainer(tiny_config(tmp_path / "b"), tmp_path / "b", torch.device("cpu"))
+    b.restore(load_checkpoint(tmp_path / "a" / "checkpoint.pt"))
+    b.step()
+    for pa, pb in zip(a.model.parameters(), b.model.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    assert a.state["update"] == b.state["update"] == 2
+
+
+def test_corrupt_checkpoint_is_refused(tmp_path):
+    p = save_checkpoint(tmp_path / "c.pt", {"x": torch.ones(3)})
+    assert torch.equal(load_checkpoint(p)["x"], torch.ones(3))
+    raw = bytearray(p.read_bytes())
+    raw[-5] ^= 0xFF
+    p.write_bytes(bytes(raw))
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_checkpoint(p)
+    p.write_bytes(bytes(raw[:40]))
+    with pytest.raises(CheckpointError):
+        load_checkpoint(p)
+
+
+def test_exported_checkpoint_runs_in_onnx_policy(tmp_path):
+    tr = Trainer(tiny_config(tmp_path), tmp_path, torch.device("cpu"))
+    tr.step()
+    onnx_path = export_onnx(tr.model, tmp_path / "giant.onnx")
+    policy = OnnxPolicy(onnx_path, ObservationConfig.default(), "giant")
+    obs = tr.env.obs
+    with torch.no_grad():
+        ref = tr.model.actor(as_tensors(obs)).numpy()
+    np.testing.assert_allclose(policy(obs), ref, atol=1e-5)
+
+
+def test_bad_config_is_a_clear_error():
+    with pytest.raises(ConfigError, match="unknown keys.*worldz.*accepted"):
+        from_dict({"env": {"worldz": 3}})
+    with pytest.raises(ConfigError, match="expected a number"):
+        from_dict({"ppo": {"epochs": "many"}})
+    assert isinstance(ActorCritic("no_gnn"), ActorCritic)
