@@ -9,6 +9,8 @@
       # Non-holonomic extension (Alonso-Mora et al. 2010)
       tracking_time_s: 0.4        # T: the robot turns onto ORCA's holonomic velocity within T
       tracking_error_m: 0.1       # E: largest tracking error allowed; every radius grows by E
+      min_tracking_error_m: 0.01  # E shrinks down to this when the robot is already closer than
+                                  # r + E to a wall (or than half the gap to a neighbour)
       safety_margin_m: 0.0        # extra radius on top of E (e.g. for position noise)
       polygon_samples: 32         # directions sampled for the allowed-velocity polygon
       # ORCA (RVO2 through pyrvo)

@@ -73,5 +73,6 @@ tracker_node:
       merge_distance_m: 0.25       # two tracks closer than this are one object: the younger goes
       free_space_hits: 2           # without a map, a track must also stand where beams passed
                                    # (observed free space) in this many scans to be born
-      max_disc_misfit: 3.0         # ... and, with disc_centre, fit a disc of robot.radius with a
-                                   # mean normalised squared residual of at most this (~1 ideal)
+      require_disc_shape: true     # with disc_centre, a track must also (map or not) fit a disc of
+      max_disc_misfit: 3.0         # robot.radius: mean normalised squared residual <= this (~1
+                                   # for a disc; walls missing from the map score far higher)

@@ -31,6 +31,7 @@ setup(
         "console_scripts": [
             "local_nav_node = giant_local_nav.node:main",
             "giant_train = giant_local_nav.training.train:main",
+            "giant_eval = giant_local_nav.evaluation.cli:main",
         ],
         "giant_bench.sections": [
             "planner = giant_local_nav.bench.planner:run",

@@ -29,7 +29,10 @@ from giant_sim.geometry import StaticGeometry
 from giant_sim.params import LidarParams, RobotParams, SharedParams, shared_params
 
 NEIGHBOUR_FIELDS = ("x", "y", "vx", "vy")
-"""Columns of every ``StepInput.neighbours`` array (world frame, m and m/s)."""
+"""Columns of every ``StepInput.neighbours`` array (world frame, m and m/s): (x, y) is the
+point of the other body CLOSEST to the observing robot -- what a LiDAR tracker can report
+(``tracked_clusters``), and ground truth is given the same way -- and (vx, vy) its velocity.
+A method that reasons about disc centres recovers them with ``neighbour_centres``."""
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,8 @@ class StepInput:
     targets: (N, 2) running target on each path (nearest point index + H, clamped to the end);
         NaN where the path is empty.
     neighbours: N arrays (M_i, 4) [x, y, vx, vy] of the OTHER robots (or dynamic obstacles)
-        as robot i perceives them (ground truth plus the paper's noise, or tracker output).
+        as robot i perceives them (ground truth plus the paper's noise, or tracker output);
+        (x, y) is the closest point of the other body, see ``NEIGHBOUR_FIELDS``.
     active: (N,) bool, False for robots that arrived or collided (they must get (0, 0)).
     time: seconds since the episode started.
     """
@@ -212,15 +216,29 @@ def straight_paths(starts: np.ndarray, goals: np.ndarray, spacing: float = 0.35
     return out
 
 
+def neighbour_centres(neighbours: np.ndarray, position: np.ndarray, radius: float
+                      ) -> np.ndarray:
+    """(M, 4) neighbour rows with (x, y) moved from the closest point of each body to the
+    centre of a disc of ``radius`` seen from ``position`` (the observer's position)."""
+    nb = np.array(neighbours, dtype=float).reshape(-1, 4)
+    d = nb[:, :2] - np.asarray(position, dtype=float)[:2]
+    dist = np.hypot(d[:, 0], d[:, 1])
+    far = dist > 1e-9
+    nb[far, :2] += radius * d[far] / dist[far, None]
+    return nb
+
+
 def perceived_neighbours(positions: np.ndarray, velocities: np.ndarray,
                          rng: np.random.Generator | None = None, position_noise: float = 0.0,
-                         velocity_noise: float = 0.0, max_range: float = np.inf
-                         ) -> list[np.ndarray]:
+                         velocity_noise: float = 0.0, max_range: float = np.inf,
+                         radius: float = 0.0) -> list[np.ndarray]:
     """Ground-truth neighbour lists, each observer with its own uniform noise draw.
 
-    positions (N, 2) and world velocities (N, 2) of every robot; robot i gets the (M_i, 4)
-    rows of all j != i within ``max_range`` (true distance), with x, y perturbed uniformly in
-    +-position_noise and vx, vy in +-velocity_noise (the paper's +-0.1 m, +-0.1 m/s).
+    positions (N, 2) and world velocities (N, 2) of every robot (disc centres); robot i gets
+    the (M_i, 4) rows of all j != i whose centre is within ``max_range``: the centre
+    perturbed uniformly in +-position_noise (the velocity in +-velocity_noise; the paper's
+    +-0.1 m, +-0.1 m/s), then moved ``radius`` towards robot i's true position, i.e. the
+    closest point of a disc body (``NEIGHBOUR_FIELDS``; radius 0 gives centres).
     """
     pos = np.asarray(positions, dtype=float).reshape(-1, 2)
     vel = np.asarray(velocities, dtype=float).reshape(-1, 2)
@@ -236,5 +254,9 @@ def perceived_neighbours(positions: np.ndarray, velocities: np.ndarray,
                 rows[:, :2] += rng.uniform(-position_noise, position_noise, (len(rows), 2))
             if velocity_noise > 0:
                 rows[:, 2:] += rng.uniform(-velocity_noise, velocity_noise, (len(rows), 2))
+        if radius > 0 and len(rows):
+            d = pos[i] - rows[:, :2]
+            dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
+            rows[:, :2] += radius * d / dist[:, None]
         out.append(rows)
     return out

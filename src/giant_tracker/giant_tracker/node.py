@@ -31,6 +31,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -40,11 +41,13 @@ from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from . import cloud
+from .background import MapBackground
 from .params import TrackerParams, flat_params, load_params, with_overrides
 from .scan import ScanError, make_scan
 from .tracker import StepResult, Tracker
 
 ODOM_BUFFER = 50  # odometry messages kept per robot for matching scan stamps
+STAMP_EPS = 1e-4  # s; stamps closer than this are the same instant
 
 
 def stamp_seconds(t: Time) -> float:
@@ -122,8 +125,24 @@ def _hue_rgb(h: float) -> tuple[float, float, float]:
 class OdomSample:
     t: float
     pose: np.ndarray
-    twist: np.ndarray
+    twist: np.ndarray | None
     frame: str
+
+
+def odom_at(o: OdomSample, t: float) -> np.ndarray:
+    """The odometry pose moved along its own twist to time ``t``.
+
+    Scan and odometry of one instant may arrive in either order; using the previous
+    odometry as is would shift every return by v * dt (10 cm at 1 m/s and 10 Hz), enough
+    to make walls look like they move.
+    """
+    if o.twist is None or t == o.t:
+        return o.pose
+    dt = t - o.t
+    v, w = float(o.twist[0]), float(o.twist[1])
+    th = o.pose[2] + 0.5 * w * dt
+    return np.array([o.pose[0] + v * dt * math.cos(th), o.pose[1] + v * dt * math.sin(th),
+                     o.pose[2] + w * dt])
 
 
 @dataclass
@@ -136,6 +155,7 @@ class RobotIO:
     marker_pub: object
     default_frame: str
     odom: deque = field(default_factory=lambda: deque(maxlen=ODOM_BUFFER))
+    pending: LaserScan | None = None   # a scan newer than every odometry received so far
 
 
 class TrackerNode(Node):
@@ -181,7 +201,10 @@ class TrackerNode(Node):
         return with_overrides(defaults, values)
 
     def _namespaces(self) -> list[str]:
-        names = self.get_parameter("robot_namespaces").value or []
+        try:
+            names = self.get_parameter("robot_namespaces").value or []
+        except ParameterUninitializedException:  # declared by type, not given
+            names = []
         names = [str(n).strip("/") for n in names if str(n).strip("/")]
         n = int(self.get_parameter("num_robots").value or 0)
         if not names and n > 0:
@@ -206,8 +229,26 @@ class TrackerNode(Node):
                                       msg.header.frame_id or io.default_frame))
         except Exception as e:  # a malformed message must never stop the node
             self._warn(f"[{io.ns}] odom: dropped ({type(e).__name__}: {e})")
+            return
+        if io.pending is not None and io.odom[-1].t >= stamp_seconds(io.pending.header.stamp) \
+                - STAMP_EPS:
+            scan, io.pending = io.pending, None
+            self._guarded(io, scan)
 
     def _on_scan(self, io: RobotIO, msg: LaserScan) -> None:
+        """Process a scan, or hold it until the odometry of its instant arrives (a simulator
+        or driver may publish the scan first); a held scan is processed with extrapolated
+        odometry if the next scan comes first."""
+        t = stamp_seconds(msg.header.stamp)
+        if io.odom and io.odom[-1].t >= t - STAMP_EPS:
+            self._guarded(io, msg)
+            return
+        if io.pending is not None:
+            older, io.pending = io.pending, None
+            self._guarded(io, older)
+        io.pending = msg
+
+    def _guarded(self, io: RobotIO, msg: LaserScan) -> None:
         try:
             self._process_scan(io, msg)
         except ScanError as e:
@@ -230,7 +271,7 @@ class TrackerNode(Node):
             if isinstance(msg.ranges, memoryview | bytes) else np.asarray(msg.ranges, float)
         scan = make_scan(ranges, msg.angle_min, msg.angle_increment, msg.range_min,
                          msg.range_max, msg.angle_max)
-        result = io.tracker.step(t, scan, best.pose, best.twist)
+        result = io.tracker.step(t, scan, odom_at(best, t), best.twist)
         if result.reset:
             self.get_logger().info(f"[{io.ns}] tracks cleared: {result.reset}")
         header = Header(stamp=msg.header.stamp, frame_id=best.frame)
@@ -252,8 +293,10 @@ class TrackerNode(Node):
                            "maps are supported; ignored")
                 return
             origin = (info.origin.position.x, info.origin.position.y)
+            shared = MapBackground(data.reshape(h, w), float(info.resolution), origin,
+                                   self.params.background.occupied_threshold)
             for io in self.robots:
-                io.tracker.set_map(data.reshape(h, w), float(info.resolution), origin)
+                io.tracker.set_map(shared)
             self.get_logger().info(f"map {w} x {h} at {info.resolution} m/cell received")
         except Exception as e:  # a malformed message must never stop the node
             self._warn(f"map: ignored ({type(e).__name__}: {e})")

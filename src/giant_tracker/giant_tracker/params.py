@@ -223,6 +223,7 @@ class LifecycleParams:
     require_motion_with_map: bool
     merge_distance_m: float
     free_space_hits: int
+    require_disc_shape: bool
     max_disc_misfit: float
 
     def __post_init__(self) -> None:

@@ -4,19 +4,24 @@ Per scan:
 
 1. ego pose: odometry pose fused with its twist (:mod:`.ego`); a jump clears everything;
 2. returns -> world points (:mod:`.scan`);
-3. static background (:mod:`.background`): returns on the map (or on the accumulated static
-   returns when there is no map) are removed, with a tolerance that grows with range;
-4. the remaining returns are clustered (:mod:`.segmentation`); a cluster lying near the
-   background is aligned to it by ICP and dropped if it then sits on it (coarse level);
-   clusters wider than ``max_extent_m`` are structure, never objects;
-5. tracks (:mod:`.kalman`) are predicted and assigned clusters optimally inside a
-   Mahalanobis gate (:mod:`.association`);
+3. static background (:mod:`.background`): with a map, returns within a range-dependent
+   tolerance of it are removed; without one, returns on the accumulated static background;
+4. clustering (:mod:`.segmentation`): runs of neighbouring returns, cut where they cover
+   several tracked robots; with a map, a cluster near it is aligned to it by ICP and
+   dropped if it then sits on it (coarse level); without one, a cluster partly on the
+   accumulated background is background; clusters wider than ``max_extent_m`` are
+   structure, never objects; a cluster's centre and its uncertainty come from the disc
+   model of the fleet's robots (occlusion-aware) or the centroid;
+5. tracks -- a two-mode IMM (:mod:`.imm`) of coordinated-turn Kalman filters
+   (:mod:`.kalman`) -- are predicted and assigned clusters optimally inside a Mahalanobis
+   gate (:mod:`.association`);
 6. life cycle (fine level, spatio-temporal consistency): a track is born -- published --
-   after ``confirm_hits`` associated scans, and, without a map (or when asked), only once it
-   has moved ``min_displacement_m``, so nothing static is ever published; it dies when
-   unseen for a timeout.
+   after ``confirm_hits`` associated scans if it looks like a disc of robot.radius; without
+   a map also only once it has moved ``min_displacement_m`` into space the beams had seen
+   free, so nothing static is published; two tracks closer than two solid objects can be
+   are merged; a track dies when unseen for a timeout.
 
-Published per track: stable id, the cluster's return closest to the robot, the world
+Published per track: stable id, the cluster's point closest to the robot, the world
 velocity and turn rate, the same velocity in the robot frame, range/bearing of the closest
 point, age since birth and position/velocity standard deviations.
 """
@@ -117,9 +122,18 @@ class Tracker:
         self._model: tuple[float, imm.IMMModel] | None = None
 
     # -- configuration -------------------------------------------------------------------
-    def set_map(self, data: np.ndarray, resolution: float, origin: tuple[float, float]) -> None:
-        """Use a static occupancy grid as background (ROS layout, row 0 at origin y)."""
-        self.map = MapBackground(data, resolution, origin, self.p.background.occupied_threshold)
+    def set_map(self, data: np.ndarray | MapBackground, resolution: float = 0.0,
+                origin: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Use a static occupancy grid as background (ROS layout, row 0 at origin y).
+
+        A prepared :class:`MapBackground` may be passed instead, so that the trackers of
+        many robots share one distance transform of the same map.
+        """
+        if isinstance(data, MapBackground):
+            self.map = data
+        else:
+            self.map = MapBackground(data, resolution, origin,
+                                     self.p.background.occupied_threshold)
 
     def clear_map(self) -> None:
         """Fall back to accumulating static returns."""
@@ -277,7 +291,12 @@ class Tracker:
         if self.map is not None or len(cl) == 0:
             return np.zeros(len(cl), dtype=bool)
         b = self.p.background
-        seen = self.accum.seen_free(objects.xy, t, b.free_min_count, b.free_max_static_hits)
+        # Probe behind each return, where the surface most likely is: range noise throws
+        # returns of a static surface out into the free space in front of it, but the space
+        # 2 sigma behind them is only free if the object itself moved there.
+        depth = b.free_margin_m + 2.0 * self.p.sensor.lidar_sigma_frac * objects.rng
+        probe = objects.xy + depth[:, None] * objects.dir
+        seen = self.accum.seen_free(probe, t, b.free_min_count, b.free_max_static_hits)
         label = np.full(len(objects), -1)
         for c, (s, n) in enumerate(zip(cl.starts.tolist(), cl.count.tolist(), strict=True)):
             label[s:s + n] = c
@@ -355,17 +374,22 @@ class Tracker:
         return matched
 
     def _moved_enough(self, tr: Track) -> bool:
-        """Motion evidence: moved ``min_displacement_m``; and, without a map, stood where
-        beams had passed in ``free_space_hits`` scans and (fleet prior on) looked like a
-        disc of robot.radius on average -- a piece of thin wall whose visible end slides as
-        the robot drives can pass the first two tests, never the third."""
+        """Evidence that a track is a moving object rather than a piece of the background.
+
+        With a map: off the map is enough, unless motion (``min_displacement_m``) is asked
+        for too. Without one: it moved ``min_displacement_m`` and stood where beams had
+        passed in ``free_space_hits`` scans. Either way, with the fleet prior
+        (``disc_centre`` and ``require_disc_shape``), its returns fitted a disc of
+        robot.radius on average: a piece of wall missing from the map, or whose visible end
+        slides as the robot drives, is a line, not a disc.
+        """
         lc = self.p.lifecycle
+        if self.p.segmentation.disc_centre and lc.require_disc_shape \
+                and tr.misfit_sum / tr.hits > lc.max_disc_misfit:
+            return False
         if self.map is not None:
             return not lc.require_motion_with_map or tr.max_disp >= lc.min_displacement_m
-        shape_ok = (not self.p.segmentation.disc_centre
-                    or tr.misfit_sum / tr.hits <= lc.max_disc_misfit)
-        return (tr.max_disp >= lc.min_displacement_m and tr.free_hits >= lc.free_space_hits
-                and shape_ok)
+        return tr.max_disp >= lc.min_displacement_m and tr.free_hits >= lc.free_space_hits
 
     def _births(self, z: np.ndarray, R: np.ndarray, cl: Clusters, matched: np.ndarray,
                 free: np.ndarray, t: float) -> None:

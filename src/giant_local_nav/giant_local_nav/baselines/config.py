@@ -20,6 +20,7 @@ class NhOrcaConfig:
 
     tracking_time_s: float
     tracking_error_m: float
+    min_tracking_error_m: float
     safety_margin_m: float
     polygon_samples: int
     time_horizon_s: float
@@ -34,6 +35,10 @@ class NhOrcaConfig:
         _positive(self, "tracking_time_s", "tracking_error_m", "time_horizon_s",
                   "time_horizon_obst_s", "neighbor_dist_m", "wall_half_thickness_m")
         _non_negative(self, "safety_margin_m", "goal_slowdown_m")
+        _positive(self, "min_tracking_error_m")
+        if self.min_tracking_error_m > self.tracking_error_m:
+            raise ConfigError("nh_orca.min_tracking_error_m must be <= tracking_error_m, got "
+                              f"{self.min_tracking_error_m} > {self.tracking_error_m}")
         _at_least(self, "polygon_samples", 8)
         _at_least(self, "max_neighbors", 1)
         _at_least(self, "disc_sides", 3)

@@ -7,8 +7,9 @@ features: distance to the goal, heading relative to the goal direction (wrapped 
 [-pi, pi)), preferred speed, radius. Each other agent: position and velocity in the ego
 frame, its radius, the combined radius, the distance between the two surfaces. The closest
 ``max_others`` agents (by surface distance rounded to 1 cm, ties by lateral position) are
-fed closest LAST. Other agents are the robot's perceived neighbours (radius = ours) and the
-nearest static discs standing for walls and round obstacles (zero velocity).
+fed closest LAST. Other agents are the robot's perceived neighbours (discs of our radius,
+centred one radius behind the reported closest point) and the nearest static discs standing
+for walls and round obstacles (zero velocity).
 
 Action: the most probable of the 11 discrete actions [speed fraction of pref_speed,
 heading change]; our robot drives v = fraction * pref_speed and turns at
@@ -23,7 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..policy_api import EpisodeContext, StepInput, finalize_commands, usable_robots
+from ..policy_api import (
+    EpisodeContext,
+    StepInput,
+    finalize_commands,
+    neighbour_centres,
+    usable_robots,
+)
 from .config import Ga3cConfig, load_baseline_config
 from .ga3c_network import HOST, OTHER, Ga3cNetwork
 from .static_obstacles import wall_discs
@@ -103,7 +110,7 @@ class Ga3cCadrlPolicy:
         out = np.zeros((len(robots), self.net.input_size))
         for row, i in enumerate(robots):
             pos = step.poses[i, :2]
-            nb = np.asarray(step.neighbours[i], dtype=float).reshape(-1, 4)
+            nb = neighbour_centres(step.neighbours[i], pos, ctx.robot.radius)
             others = [np.column_stack([nb, np.full(len(nb), ctx.robot.radius)])]
             if len(self.statics) and cfg.max_wall_discs > 0:
                 gap = np.hypot(*(self.statics[:, :2] - pos).T) - self.statics[:, 2] - radius

@@ -231,10 +231,10 @@ def graph_constants(meta: bytes, names: list[str]) -> dict[str, np.ndarray]:
 def ga3c_actions() -> np.ndarray:
     """(11, 2) [speed fraction of pref_speed, heading change rad], in the network's output
     order; copied from ``gym_collision_avoidance.envs.policies.GA3C_CADRL.network.Actions``."""
-    a = np.mgrid[1.0:1.1:0.5, -np.pi / 6:np.pi / 6 + 0.01:np.pi / 12].reshape(2, -1).T
-    a = np.vstack([a, np.mgrid[0.5:0.6:0.5, -np.pi / 6:np.pi / 6 + 0.01:np.pi / 6].reshape(2, -1).T])
-    return np.vstack([a, np.mgrid[0.0:0.1:0.5, -np.pi / 6:np.pi / 6 + 0.01:np.pi / 6]
-                      .reshape(2, -1).T])
+    lo, hi = -np.pi / 6, np.pi / 6 + 0.01
+    a = np.mgrid[1.0:1.1:0.5, lo:hi:np.pi / 12].reshape(2, -1).T
+    a = np.vstack([a, np.mgrid[0.5:0.6:0.5, lo:hi:np.pi / 6].reshape(2, -1).T])
+    return np.vstack([a, np.mgrid[0.0:0.1:0.5, lo:hi:np.pi / 6].reshape(2, -1).T])
 
 
 # ---------------------------------------------------------------------- conversion

@@ -20,25 +20,28 @@ import numpy as np
 
 EPSILON = 1e-5   # RVO_EPSILON
 
+# The programs are sequential and small (tens of lines), so they run on plain Python floats:
+# indexing numpy arrays element by element would cost more than the arithmetic.
+Vec = tuple[float, float]
 
-def _det(a: np.ndarray, b: np.ndarray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
 
-
-def linear_program1(points: np.ndarray, dirs: np.ndarray, line_no: int, radius: float,
-                    opt: np.ndarray, direction_opt: bool) -> np.ndarray | None:
+def linear_program1(points: list[Vec], dirs: list[Vec], line_no: int, radius: float,
+                    opt: Vec, direction_opt: bool) -> Vec | None:
     """Optimum on line ``line_no`` subject to the lines before it and the speed circle, or
     None when they leave nothing of it."""
-    p, d = points[line_no], dirs[line_no]
-    dot = float(p @ d)
-    disc = dot * dot + radius * radius - float(p @ p)
+    px, py = points[line_no]
+    dx, dy = dirs[line_no]
+    dot = px * dx + py * dy
+    disc = dot * dot + radius * radius - (px * px + py * py)
     if disc < 0.0:
         return None
     s = math.sqrt(disc)
     t_left, t_right = -dot - s, -dot + s
     for i in range(line_no):
-        denom = _det(d, dirs[i])
-        numer = _det(dirs[i], p - points[i])
+        ex, ey = dirs[i]
+        qx, qy = points[i]
+        denom = dx * ey - dy * ex                       # det(d, d_i)
+        numer = ex * (py - qy) - ey * (px - qx)         # det(d_i, p - p_i)
         if abs(denom) <= EPSILON:
             if numer < 0.0:
                 return None
@@ -51,23 +54,27 @@ def linear_program1(points: np.ndarray, dirs: np.ndarray, line_no: int, radius: 
         if t_left > t_right:
             return None
     if direction_opt:
-        return p + (t_right if float(opt @ d) > 0.0 else t_left) * d
-    t = float(d @ (opt - p))
-    return p + min(max(t, t_left), t_right) * d
+        t = t_right if opt[0] * dx + opt[1] * dy > 0.0 else t_left
+    else:
+        t = min(max(dx * (opt[0] - px) + dy * (opt[1] - py), t_left), t_right)
+    return (px + t * dx, py + t * dy)
 
 
-def linear_program2(points: np.ndarray, dirs: np.ndarray, radius: float, opt: np.ndarray,
-                    direction_opt: bool = False) -> tuple[np.ndarray, int]:
+def linear_program2(points: list[Vec], dirs: list[Vec], radius: float, opt: Vec,
+                    direction_opt: bool = False) -> tuple[Vec, int]:
     """Velocity closest to ``opt`` within the circle and all lines; returns (result, index of
     the first line that could not be satisfied, or len(lines) on success)."""
+    ox, oy = opt
     if direction_opt:
-        result = opt * radius
-    elif float(opt @ opt) > radius * radius:
-        result = opt / np.linalg.norm(opt) * radius
+        result = (ox * radius, oy * radius)
+    elif ox * ox + oy * oy > radius * radius:
+        n = math.hypot(ox, oy)
+        result = (ox / n * radius, oy / n * radius)
     else:
-        result = opt.copy()
+        result = (ox, oy)
     for i in range(len(points)):
-        if _det(dirs[i], points[i] - result) > 0.0:
+        (px, py), (dx, dy) = points[i], dirs[i]
+        if dx * (py - result[1]) - dy * (px - result[0]) > 0.0:
             new = linear_program1(points, dirs, i, radius, opt, direction_opt)
             if new is None:
                 return result, i
@@ -75,44 +82,48 @@ def linear_program2(points: np.ndarray, dirs: np.ndarray, radius: float, opt: np
     return result, len(points)
 
 
-def linear_program3(points: np.ndarray, dirs: np.ndarray, n_hard: int, begin: int,
-                    radius: float, result: np.ndarray) -> np.ndarray:
+def linear_program3(points: list[Vec], dirs: list[Vec], n_hard: int, begin: int,
+                    radius: float, result: Vec) -> Vec:
     """Keep the hard lines, minimise the largest violation of the soft ones from ``begin``."""
     distance = 0.0
     for i in range(begin, len(points)):
-        if _det(dirs[i], points[i] - result) <= distance:
+        (px, py), (dx, dy) = points[i], dirs[i]
+        if dx * (py - result[1]) - dy * (px - result[0]) <= distance:
             continue
-        proj_p = [points[k] for k in range(n_hard)]
-        proj_d = [dirs[k] for k in range(n_hard)]
+        proj_p, proj_d = list(points[:n_hard]), list(dirs[:n_hard])
         for j in range(n_hard, i):
-            det = _det(dirs[i], dirs[j])
+            (qx, qy), (ex, ey) = points[j], dirs[j]
+            det = dx * ey - dy * ex
             if abs(det) <= EPSILON:
-                if float(dirs[i] @ dirs[j]) > 0.0:
+                if dx * ex + dy * ey > 0.0:
                     continue
-                point = 0.5 * (points[i] + points[j])
+                point = (0.5 * (px + qx), 0.5 * (py + qy))
             else:
-                point = points[i] + (_det(dirs[j], points[i] - points[j]) / det) * dirs[i]
-            direction = dirs[j] - dirs[i]
-            norm = np.linalg.norm(direction)
+                t = (ex * (py - qy) - ey * (px - qx)) / det
+                point = (px + t * dx, py + t * dy)
+            wx, wy = ex - dx, ey - dy
+            norm = math.hypot(wx, wy)
             proj_p.append(point)
-            proj_d.append(direction / norm if norm > 0 else direction)
-        pp = np.asarray(proj_p).reshape(-1, 2)
-        pd = np.asarray(proj_d).reshape(-1, 2)
-        new, fail = linear_program2(pp, pd, radius, np.array([-dirs[i][1], dirs[i][0]]), True)
-        if fail >= len(pp):
+            proj_d.append((wx / norm, wy / norm) if norm > 0 else (wx, wy))
+        new, fail = linear_program2(proj_p, proj_d, radius, (-dy, dx), True)
+        if fail >= len(proj_p):
             result = new
         # else: floating-point trouble; RVO2 keeps the previous result as well
-        distance = _det(dirs[i], points[i] - result)
+        distance = dx * (py - result[1]) - dy * (px - result[0])
     return result
+
+
+def _as_list(a: np.ndarray) -> list[Vec]:
+    return np.asarray(a, dtype=float).reshape(-1, 2).tolist()   # [x, y] lists unpack alike
 
 
 def solve(points: np.ndarray, dirs: np.ndarray, n_hard: int, radius: float,
-          pref: np.ndarray) -> np.ndarray:
+          pref: np.ndarray) -> tuple[np.ndarray, bool]:
     """ORCA's velocity: closest to ``pref`` within all lines, else least-violating (RVO2's
-    ``computeNewVelocity`` tail: linearProgram2, then linearProgram3 on failure)."""
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    dirs = np.asarray(dirs, dtype=float).reshape(-1, 2)
-    result, fail = linear_program2(points, dirs, radius, np.asarray(pref, dtype=float))
-    if fail < len(points):
-        result = linear_program3(points, dirs, n_hard, fail, radius, result)
-    return result
+    ``computeNewVelocity`` tail: linearProgram2, then linearProgram3 on failure). Returns
+    (velocity, whether the program was feasible)."""
+    pts, drs = _as_list(points), _as_list(dirs)
+    result, fail = linear_program2(pts, drs, radius, (float(pref[0]), float(pref[1])))
+    if fail < len(pts):
+        result = linear_program3(pts, drs, n_hard, fail, radius, result)
+    return np.array(result), fail >= len(pts)

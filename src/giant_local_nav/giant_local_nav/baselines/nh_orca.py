@@ -6,7 +6,8 @@ Per robot and step:
    slowing linearly within ``goal_slowdown_m`` of the final goal.
 2. ORCA half-planes from RVO2 for what THIS robot perceives: its own pose and last planned
    holonomic velocity, the neighbours of ``StepInput.neighbours`` (each taken as a robot of
-   the same radius, reciprocally avoiding), the scenario's walls and round obstacles as
+   the same radius, reciprocally avoiding, its centre one radius behind the reported closest
+   point), the scenario's walls and round obstacles as
    polygons. Every radius is enlarged by the tracking error bound E (+ a safety margin).
 3. ORCA's linear program (``linear_program``) with the allowed-holonomic-velocity polygon of
    the differential-drive robot (``nonholonomic``) as extra hard constraints.
@@ -29,13 +30,47 @@ from __future__ import annotations
 
 import numpy as np
 import pyrvo
+from giant_sim.geometry import clearance
 
-from ..policy_api import EpisodeContext, StepInput, finalize_commands, usable_robots
+from ..policy_api import (
+    EpisodeContext,
+    StepInput,
+    finalize_commands,
+    neighbour_centres,
+    usable_robots,
+)
 from . import linear_program, nonholonomic
 from .config import NhOrcaConfig, load_baseline_config
 from .static_obstacles import obstacle_polygons
 
 _PARK = 1.0e4          # parked pool agents sit at (_PARK + k * spacing, _PARK)
+
+
+def real_speed_limit(points: np.ndarray, dirs: np.ndarray, unit: np.ndarray,
+                     tolerance: float = 1e-3) -> float:
+    """Largest speed s >= 0 such that the robot's REAL velocity s * ``unit`` (its heading
+    over the step) keeps to every ORCA half-plane that zero velocity satisfies, up to
+    ``tolerance`` (m/s): det(d, p - s u) <= tolerance for each such line (p, d); inf when
+    none limits it. A small tolerance on the static lines keeps a robot driving along a line
+    that passes (almost) through the origin -- sliding along a wall it touches with its
+    enlarged disc -- from being stopped by rounding; the lines of other robots get none (in a
+    jam, sliding along them pushes robots into each other).
+
+    Why: ORCA only constrains the holonomic velocity; tracking it, the real robot moves along
+    its heading and may creep towards a wall it is sliding along (or a robot it is passing),
+    step after step, since every step restarts from the real position. Slowing the forward
+    motion (never the turning) keeps the real motion within the same constraints; lines that
+    zero velocity violates (reciprocal ones in a jam) cannot be helped by slowing and are
+    left to the linear program.
+    """
+    if len(points) == 0:
+        return np.inf
+    c0 = dirs[:, 0] * points[:, 1] - dirs[:, 1] * points[:, 0]     # det(d, p)
+    c1 = dirs[:, 0] * unit[1] - dirs[:, 1] * unit[0]               # det(d, u)
+    limit = (c0 <= 0.0) & (c1 < 0.0)
+    if not np.any(limit):
+        return np.inf
+    return float(max(0.0, np.min((c0[limit] - tolerance) / c1[limit])))
 
 
 class NhOrcaPolicy:
@@ -46,6 +81,7 @@ class NhOrcaPolicy:
     def __init__(self, config: NhOrcaConfig | None = None) -> None:
         self.cfg = config or load_baseline_config().nh_orca
         self.ctx: EpisodeContext | None = None
+        self._polygons: dict[int, np.ndarray] = {}
         self.stats = {"stopped_bad_neighbours": 0, "infeasible": 0}
 
     # ------------------------------------------------------------------ episode
@@ -54,6 +90,7 @@ class NhOrcaPolicy:
         cfg, robot = self.cfg, context.robot
         self.ctx = context
         self.radius = robot.radius + cfg.tracking_error_m + cfg.safety_margin_m
+        self._polygons = {}
         self.sim = pyrvo.RVOSimulator()
         self.sim.set_time_step(float(robot.dt))
         self.sim.set_agent_defaults(cfg.neighbor_dist_m, cfg.max_neighbors, cfg.time_horizon_s,
@@ -65,9 +102,6 @@ class NhOrcaPolicy:
         self._pool = 0
         self._used = 0
         self._park_spacing = 2.0 * cfg.neighbor_dist_m + 2.0 * self.radius + 1.0
-        self.polygon = nonholonomic.allowed_polygon(cfg.tracking_time_s, robot.w_max,
-                                                    robot.v_max, cfg.tracking_error_m,
-                                                    cfg.polygon_samples)
         self.last_velocity = np.zeros((context.n_robots, 2))
         self.stats = {"stopped_bad_neighbours": 0, "infeasible": 0}
 
@@ -79,13 +113,18 @@ class NhOrcaPolicy:
         n = step.n
         cmds = np.zeros((n, 2))
         ok = usable_robots(step)
+        wall_gap = np.full(n, np.inf)
+        if np.any(ok):
+            wall_gap[ok] = clearance(step.poses[ok, :2], self.ctx.geometry)
         for i in np.nonzero(ok)[0]:
             nb = np.asarray(step.neighbours[i], dtype=float).reshape(-1, 4)
             if not np.all(np.isfinite(nb)):
                 self.stats["stopped_bad_neighbours"] += 1
                 ok[i] = False
                 continue
-            cmds[i] = self._robot_command(i, step, nb)
+            nb = neighbour_centres(nb, step.poses[i, :2], self.ctx.robot.radius)
+            cmds[i] = self._robot_command(i, step, nb, self.tracking_error(wall_gap[i], nb,
+                                                                           step.poses[i, :2]))
         cmds[~ok] = 0.0
         self.last_velocity[~ok] = 0.0
         return finalize_commands(cmds, step, self.ctx.robot)
@@ -104,20 +143,42 @@ class NhOrcaPolicy:
             speed *= min(1.0, to_goal / self.cfg.goal_slowdown_m)
         return d / dist * speed
 
-    def _robot_command(self, i: int, step: StepInput, nb: np.ndarray) -> np.ndarray:
+    def tracking_error(self, wall_gap: float, nb: np.ndarray, position: np.ndarray) -> float:
+        """E for this robot now: the configured bound, shrunk so that the enlarged disc
+        (r + margin + E) does not reach a wall or past half the gap to a neighbour."""
+        cfg, r = self.cfg, self.ctx.robot.radius
+        free = wall_gap - r - cfg.safety_margin_m
+        if len(nb):
+            d = float(np.min(np.hypot(*(nb[:, :2] - position).T)))
+            free = min(free, 0.5 * (d - 2.0 * r) - cfg.safety_margin_m)
+        return float(np.clip(free, cfg.min_tracking_error_m, cfg.tracking_error_m))
+
+    def allowed_polygon(self, error: float) -> np.ndarray:
+        """The allowed-velocity polygon for tracking error ``error`` (cached per mm)."""
+        key = int(round(error * 1000.0))
+        poly = self._polygons.get(key)
+        if poly is None:
+            robot = self.ctx.robot
+            poly = nonholonomic.allowed_polygon(self.cfg.tracking_time_s, robot.w_max,
+                                                robot.v_max, key / 1000.0,
+                                                self.cfg.polygon_samples)
+            self._polygons[key] = poly
+        return poly
+
+    def _robot_command(self, i: int, step: StepInput, nb: np.ndarray,
+                       error: float) -> np.ndarray:
         cfg, robot = self.cfg, self.ctx.robot
         pose = step.poses[i]
         pos = pose[:2]
         pref = self.preferred_velocity(pos, step.targets[i], step.goals[i])
-        lines_p, lines_d, n_obst = self._orca_lines(pos, self.last_velocity[i], nb)
-        poly_p, poly_d = nonholonomic.polygon_lines(self.polygon, float(pose[2]))
+        lines_p, lines_d, n_obst = self._orca_lines(pos, self.last_velocity[i], nb,
+                                                    robot.radius + cfg.safety_margin_m + error)
+        poly_p, poly_d = nonholonomic.polygon_lines(self.allowed_polygon(error), float(pose[2]))
         points = np.vstack([poly_p, lines_p]) if len(lines_p) else poly_p
         dirs = np.vstack([poly_d, lines_d]) if len(lines_d) else poly_d
-        u, fail = linear_program.linear_program2(points, dirs, robot.v_max, pref)
-        if fail < len(points):
+        u, feasible = linear_program.solve(points, dirs, len(poly_p) + n_obst, robot.v_max, pref)
+        if not feasible:
             self.stats["infeasible"] += 1
-            u = linear_program.linear_program3(points, dirs, len(poly_p) + n_obst, fail,
-                                               robot.v_max, u)
         self.last_velocity[i] = u
         v, w = nonholonomic.holonomic_to_unicycle(u, float(pose[2]), cfg.tracking_time_s,
                                                   robot.w_max, robot.v_max)
@@ -127,22 +188,33 @@ class NhOrcaPolicy:
             v = 0.0
             w = theta / float(nonholonomic.tracking_time(theta, cfg.tracking_time_s,
                                                          robot.w_max))
+        heading = float(pose[2]) + 0.5 * w * robot.dt
+        unit = np.array([np.cos(heading), np.sin(heading)])
+        v = min(v, real_speed_limit(lines_p[:n_obst], lines_d[:n_obst], unit, 1e-3),
+                real_speed_limit(lines_p[n_obst:], lines_d[n_obst:], unit, 0.0))
         return np.array([v, w])
 
-    def _orca_lines(self, pos: np.ndarray, vel: np.ndarray, nb: np.ndarray
+    def _orca_lines(self, pos: np.ndarray, vel: np.ndarray, nb: np.ndarray, radius: float
                     ) -> tuple[np.ndarray, np.ndarray, int]:
-        """RVO2's ORCA lines of a robot at ``pos`` with neighbours ``nb``: (points, directions,
-        number of obstacle lines, which come first)."""
+        """RVO2's ORCA lines of a robot at ``pos`` with neighbours ``nb``, every disc of
+        ``radius``: (points, directions, number of obstacle lines, which come first)."""
         sim = self.sim
+        # RVO2 looks at the max_neighbors closest agents within neighbor_dist only; passing
+        # just those gives the same lines and keeps do_step small.
+        d = np.hypot(*(nb[:, :2] - pos).T) if len(nb) else np.zeros(0)
+        keep = np.nonzero(d <= self.cfg.neighbor_dist_m)[0]
+        nb = nb[keep[np.argsort(d[keep], kind="stable")[:self.cfg.max_neighbors]]]
         need = 1 + len(nb)
         while self._pool < need:
             sim.add_agent(self._park(self._pool))
             self._pool += 1
         sim.set_agent_position(0, (float(pos[0]), float(pos[1])))
         sim.set_agent_velocity(0, (float(vel[0]), float(vel[1])))
-        for k, (x, y, vx, vy) in enumerate(nb, start=1):
+        sim.set_agent_radius(0, radius)
+        for k, (x, y, vx, vy) in enumerate(nb.tolist(), start=1):
             sim.set_agent_position(k, (float(x), float(y)))
             sim.set_agent_velocity(k, (float(vx), float(vy)))
+            sim.set_agent_radius(k, radius)
         for k in range(need, self._used):
             sim.set_agent_position(k, self._park(k))
             sim.set_agent_velocity(k, (0.0, 0.0))

@@ -20,9 +20,9 @@ Scoring, per observing robot and scan (CLEAR-MOT, Bernardin and Stiefelhagen 200
   not), i.e. tracks made of walls, obstacles or noise, per scan;
 - time: tracker step (scan validation included) per scan, median and p95 in ms.
 
-The default run (a few hundred steps per scenario, well under two minutes on one core) is
+The default run (300 steps = 30 s per scenario, two seeds; under a minute on one core) is
 what ``giant_bench`` prints; ``python -m giant_local_nav.bench.tracker --long`` runs the
-full episodes with several seeds.
+full 120 s episodes with five seeds (``--steps``, ``--seeds``, ``--per-scenario`` too).
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ from giant_sim.lidar import beam_angles, beam_layout
 from giant_sim.occupancy import occupancy_grid
 from giant_sim.scenarios import load_scenario
 from giant_sim.world import World
+from giant_tracker.background import MapBackground
 from giant_tracker.params import TrackerParams, load_params
 from giant_tracker.scan import make_scan
 from giant_tracker.tracker import Tracker
@@ -49,9 +50,10 @@ SCENARIOS = (("circle_eval", 20), ("doorway_eval", 10), ("random_eval", 20))
 MATCH_GATE_M = 0.5          # CLEAR-MOT correspondence gate
 STATIC_FP_M = 0.6           # a track this far from every robot is not a robot
 VEL_MIN_AGE_S = 1.0         # velocity error only for tracks at least this old
-DEFAULT_STEPS = 250         # 25 s per scenario: short enough for `make bench`
+DEFAULT_STEPS = 300         # 30 s per scenario (robots mostly still on their way)
 LONG_STEPS = 1200           # 120 s (the paper's episode limit)
-LONG_SEEDS = 3
+DEFAULT_SEEDS = 2           # the default run takes well under a minute on one core
+LONG_SEEDS = 5
 MAP_MARGIN_M = 0.5         # giant_sim rasterises walls on the max bounds only with a margin
 
 
@@ -174,8 +176,10 @@ def evaluate(name: str, agents: int, seed: int, steps: int,
     trackers = [Tracker(params) for _ in range(w.n)]
     if use_map:
         gm = occupancy_grid(sc.geometry, resolution=0.05, margin=MAP_MARGIN_M)
+        shared = MapBackground(gm.data, gm.resolution, gm.origin,
+                               params.background.occupied_threshold)
         for tr in trackers:
-            tr.set_map(gm.data, gm.resolution, gm.origin)
+            tr.set_map(shared)
     observers = [Observer() for _ in range(w.n)]
     score = Score()
     for _ in range(steps):
@@ -201,7 +205,7 @@ def run(long: bool = False, steps: int | None = None, seeds: int | None = None,
         per_scenario: bool = False) -> dict:
     """The ``tracker`` section of giant_bench: {"tracker": {mota, motp_m, ...}}."""
     steps = steps or (LONG_STEPS if long else DEFAULT_STEPS)
-    seeds = seeds or (LONG_SEEDS if long else 1)
+    seeds = seeds or (LONG_SEEDS if long else DEFAULT_SEEDS)
     total = Score()
     parts = {}
     for name, agents in SCENARIOS:

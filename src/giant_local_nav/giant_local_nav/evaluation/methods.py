@@ -1,0 +1,31 @@
+"""The methods ``giant_eval`` knows, and how to build each as a ``policy_api.Policy``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..policy_api import Policy
+
+GIANT_VARIANTS = {"giant": "giant", "giant-no-gp": "no_gp", "giant-no-gnn": "no_gnn"}
+METHODS = ("giant", "giant-no-gp", "giant-no-gnn", "nh-orca", "drl-nav", "ga3c-cadrl")
+DEFAULT_NEIGHBOURS = {"giant": "tracker", "giant-no-gp": "tracker", "giant-no-gnn": "tracker",
+                      "nh-orca": "truth", "drl-nav": "truth", "ga3c-cadrl": "truth"}
+"""GIANT perceives neighbours with its own LiDAR tracker, as in the paper; the baselines get
+ground truth with the paper's noise (NH-ORCA, GA3C-CADRL) or need none (DRL-Nav)."""
+
+
+def make_policy(method: str, model: str | Path | None = None) -> Policy:
+    """Build ``method``; ValueError lists the accepted names, ModelError a missing model."""
+    if method in GIANT_VARIANTS:
+        from .giant_policy import GiantPolicy
+
+        return GiantPolicy(GIANT_VARIANTS[method], model)
+    if method == "drl-nav":
+        from ..baselines.drl_nav import DrlNavPolicy
+
+        return DrlNavPolicy(model)
+    if method in ("nh-orca", "ga3c-cadrl"):
+        from ..baselines import make_baseline
+
+        return make_baseline(method)
+    raise ValueError(f"unknown method {method!r}; accepted: {list(METHODS)}")
