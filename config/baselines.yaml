@@ -11,7 +11,8 @@
       tracking_error_m: 0.1       # E: largest tracking error allowed; every radius grows by E
       min_tracking_error_m: 0.01  # E shrinks down to this when the robot is already closer than
                                   # r + E to a wall (or than half the gap to a neighbour)
-      safety_margin_m: 0.0        # extra radius on top of E (e.g. for position noise)
+      safety_margin_m: 0.05       # extra radius on top of E, against the +-0.1 m position noise
+                                  # (0.05 m: circle-40 collisions 43 % -> 10 %, 3 seeds)
       polygon_samples: 32         # directions sampled for the allowed-velocity polygon
       # ORCA (RVO2 through pyrvo)
       time_horizon_s: 3.0         # tau for other robots: avoid collisions this far ahead
@@ -40,4 +41,5 @@
       wall_disc_radius_m: 0.1     # radius of the discs along each wall segment
       wall_disc_spacing_m: 0.1    # centre spacing along the wall (<= radius leaves no gaps)
       wall_range_m: 2.0           # discs whose surface is farther than this are left out
-      max_wall_discs: 6           # at most this many closest wall discs per robot
+      wall_sectors: 16            # the nearest disc in each of this many directions is shown ...
+      max_wall_discs: 8           # ... and of those at most this many, the nearest first

@@ -13,7 +13,7 @@ sim_node:
     lockstep_republish_s: 0.2   # lockstep: re-send the current step's messages this often while waiting
     cmd_timeout_s: 0.5          # watchdog: sim seconds without cmd_vel -> that robot stops
     map_resolution: 0.05        # m per cell of the published /map
-    no_return: inf              # LaserScan value for beams without a return: inf (REP 117) | max
+    no_return: "inf"            # LaserScan value for beams without a return: inf (REP 117) | max
     publish_ground_truth: true  # /<ns>/ground_truth (noise-free), for evaluation only
     exit_when_done: false       # shut down once every robot has arrived or collided
     warn_throttle_s: 2.0        # minimum seconds between repeated warnings of one kind

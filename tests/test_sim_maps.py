@@ -86,3 +86,14 @@ def test_save_and_reload_and_map_scenario(tmp_path):
     m = load_scenario(str(tmp_path / "s.yaml"))
     assert m.name == "from_map" and m.n == 1
     assert len(m.geometry.segments) > 0
+
+
+def test_walls_on_the_max_bounds_are_rasterised():
+    from giant_sim.geometry import box_walls
+
+    g = StaticGeometry(segments=box_walls(0.0, 0.0, 2.0, 1.0), bounds=(0.0, 0.0, 2.0, 1.0))
+    gm = occupancy_grid(g, 0.05)
+    assert gm.shape == (20, 40)
+    for edge in (gm.data[0], gm.data[-1], gm.data[:, 0], gm.data[:, -1]):
+        assert np.all(edge == OCCUPIED)
+    assert not np.any(gm.data[1:-1, 1:-1])

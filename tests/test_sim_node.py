@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from rosutil import executable, node_process, spin_once, spin_until
+from rosutil import CONFIG, executable, node_process, spin_once, spin_until
 
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PoseStamped, Twist  # noqa: E402
@@ -71,7 +71,10 @@ def probe(request):
 
 
 def test_realtime_round_trip(probe, tmp_path):
-    args = ["--ros-args", "-p", "agents:=3", "-p", "seed:=1", "-p", "real_time_factor:=2.0"]
+    # The shipped parameter files must load as they are (ROS types every value in them).
+    args = ["--ros-args", "--params-file", str(CONFIG / "sim.yaml"), "--params-file",
+            str(CONFIG / "robot.yaml"), "-p", "agents:=3", "-p", "seed:=1",
+            "-p", "real_time_factor:=2.0"]
     with node_process("sim_node", *args, log=tmp_path / "sim.log") as proc:
         assert probe.spin_until(lambda: all(probe.scans[i] for i in range(3)) and probe.maps
                                 and len(probe.goals) == 3, proc=proc), (

@@ -54,8 +54,10 @@ def occupancy_grid(geom: StaticGeometry, resolution: float = 0.05, margin: float
     gm = GridMap(np.zeros((H, W), dtype=np.int8), resolution, (xmin, ymin))
 
     def mark(cells: np.ndarray) -> None:
-        r, c = cells[:, 0], cells[:, 1]
-        ok = (r >= 0) & (r < H) & (c >= 0) & (c < W)
+        # A wall lying exactly on the max bound falls on cell index H or W: keep it in the
+        # last row/column (those points are inside the closed bounds).
+        r, c = np.minimum(cells[:, 0], H - 1), np.minimum(cells[:, 1], W - 1)
+        ok = (r >= 0) & (c >= 0) & (cells[:, 0] <= H) & (cells[:, 1] <= W)
         occ[r[ok], c[ok]] = True
 
     for x1, y1, x2, y2 in geom.segments:

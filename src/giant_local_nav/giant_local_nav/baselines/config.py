@@ -58,12 +58,14 @@ class Ga3cConfig:
     wall_disc_radius_m: float
     wall_disc_spacing_m: float
     wall_range_m: float
+    wall_sectors: int
     max_wall_discs: int
 
     def __post_init__(self) -> None:
         _positive(self, "sensing_horizon_m", "wall_disc_radius_m", "wall_disc_spacing_m")
         _non_negative(self, "pref_speed_mps", "radius_inflation_m", "turn_time_s", "w_max_radps",
                       "wall_range_m", "max_wall_discs")
+        _at_least(self, "wall_sectors", 1)
         if not 0 <= self.max_others <= 19:
             raise ConfigError(f"ga3c_cadrl.max_others must be in [0, 19] (the checkpoint's "
                               f"input has 19 slots), got {self.max_others}")

@@ -113,15 +113,32 @@ class Ga3cCadrlPolicy:
             nb = neighbour_centres(step.neighbours[i], pos, ctx.robot.radius)
             others = [np.column_stack([nb, np.full(len(nb), ctx.robot.radius)])]
             if len(self.statics) and cfg.max_wall_discs > 0:
-                gap = np.hypot(*(self.statics[:, :2] - pos).T) - self.statics[:, 2] - radius
-                near = np.nonzero(gap <= cfg.wall_range_m)[0]
-                near = near[np.argsort(gap[near], kind="stable")[:cfg.max_wall_discs]]
-                s = self.statics[near]
+                s = self.visible_statics(pos, radius)
                 others.append(np.column_stack([s[:, :2], np.zeros((len(s), 2)), s[:, 2]]))
             out[row] = ga3c_observation(pos, float(step.poses[i, 2]), step.targets[i], radius,
                                         self.pref_speed, np.vstack(others), cfg.max_others,
                                         self.net.max_others, cfg.sensing_horizon_m)
         return out
+
+    def visible_statics(self, position: np.ndarray, radius: float) -> np.ndarray:
+        """The static discs robot at ``position`` is shown (K, 3): the nearest one in each of
+        ``wall_sectors`` directions within ``wall_range_m``, then the ``max_wall_discs``
+        nearest of those. Why sectors: the nearest discs of a long wall all sit beside the
+        robot; one per direction also shows the wall ahead, where the robot is going."""
+        cfg, st = self.cfg, self.statics
+        rel = st[:, :2] - position
+        gap = np.hypot(rel[:, 0], rel[:, 1]) - st[:, 2] - radius
+        near = np.nonzero(gap <= cfg.wall_range_m)[0]
+        if len(near) == 0:
+            return np.zeros((0, 3))
+        sector = ((np.arctan2(rel[near, 1], rel[near, 0]) + np.pi) / (2 * np.pi)
+                  * cfg.wall_sectors).astype(int) % cfg.wall_sectors
+        order = np.lexsort((gap[near], sector))                  # by sector, nearest first
+        first = np.ones(len(order), bool)
+        first[1:] = sector[order][1:] != sector[order][:-1]
+        winners = near[order[first]]
+        winners = winners[np.argsort(gap[winners], kind="stable")[:cfg.max_wall_discs]]
+        return st[winners]
 
     def decode(self, probs: np.ndarray) -> np.ndarray:
         """(B, 11) probabilities -> (B, 2) (v, w) commands of our robot."""

@@ -5,22 +5,30 @@ Per robot and step:
 1. Preferred velocity: towards the running target on the robot's own A* path at v_max,
    slowing linearly within ``goal_slowdown_m`` of the final goal.
 2. ORCA half-planes from RVO2 for what THIS robot perceives: its own pose and last planned
-   holonomic velocity, the neighbours of ``StepInput.neighbours`` (each taken as a robot of
-   the same radius, reciprocally avoiding, its centre one radius behind the reported closest
-   point), the scenario's walls and round obstacles as
-   polygons. Every radius is enlarged by the tracking error bound E (+ a safety margin).
+   holonomic velocity; the neighbours of ``StepInput.neighbours``, each a robot of the same
+   radius (centre one radius behind the reported closest point), avoiding reciprocally; the
+   scenario's walls and round obstacles as polygons. Every radius is r + safety margin + E,
+   the tracking error bound. E shrinks (down to ``min_tracking_error_m``) when the robot is
+   already closer than that to a wall, or than half the gap to a neighbour: the guarantee
+   "the real robot stays within E of the collision-free holonomic path" only holds while the
+   enlarged disc is free.
 3. ORCA's linear program (``linear_program``) with the allowed-holonomic-velocity polygon of
-   the differential-drive robot (``nonholonomic``) as extra hard constraints.
+   the differential-drive robot for that E (``nonholonomic``) as extra hard constraints.
 4. The holonomic velocity mapped to (v, w) over the tracking time T. When ORCA leaves only
    (almost) zero velocity, the robot turns in place towards its preferred direction (turning
-   never moves a disc robot, so it is always safe).
+   never moves a disc robot, so it is always safe). Finally the forward speed is capped so
+   that the REAL velocity (along the heading) keeps to the ORCA half-planes that zero
+   velocity satisfies (``real_speed_limit``): ORCA restarts from the real position every
+   step, and without this cap a robot sliding along a wall with a slight heading error
+   creeps into it step after step.
 
 How RVO2 is used: one simulator holds the static obstacles (processed once per episode) and a
-pool of agents. For robot i, agent 0 is robot i and agents 1..M its perceived neighbours;
-unused pool agents are parked far apart outside everybody's neighbour range. After
-``do_step`` only agent 0's ORCA lines are read (RVO2 pushes the obstacle lines first, then
-exactly one line per agent neighbour). The pool is never cleared: ``clear_agents`` in pyrvo
-0.4.3 frees the agents but leaves them in RVO2's k-d tree (use after free).
+pool of agents. For robot i, agent 0 is robot i and agents 1..M its max_neighbors closest
+perceived neighbours within neighbor_dist (RVO2 would ignore the others anyway); unused pool
+agents are parked far apart outside everybody's range. After ``do_step`` only agent 0's ORCA
+lines are read (RVO2 pushes the obstacle lines first, then exactly one line per agent
+neighbour). The pool is never cleared: ``clear_agents`` in pyrvo 0.4.3 frees the agents but
+leaves them in RVO2's k-d tree (use after free).
 
 Unsafe input stops the robot: a non-finite pose, velocity or target, no path, or a NaN in
 its neighbour list.
