@@ -35,11 +35,12 @@ ppo:                           # paper, Table I (+ rollout and minibatch sizes: 
   minibatch: 4096
   max_grad_norm: 0.5
   critic_warmup_updates: 5     # value-only updates after the BC warm start (ours)
-  robot_steps: 2.0e6           # PPO budget in robot-steps
+  robot_steps: 2.0e+6          # PPO budget in robot-steps
+  init_log_std: -2.3           # action std exp(-2.3) = 0.1 when PPO starts from the BC actor (ours)
 bc:                            # behaviour-cloning / DAgger warm start from a privileged expert (ours)
-  robot_steps: 1.0e6           # robot-steps of expert-labelled data collected
+  robot_steps: 1.5e+6          # robot-steps of expert-labelled data collected
   beta_start: 1.0              # probability of executing the expert's action (DAgger mixing)
-  beta_end: 0.2
+  beta_end: 0.0
   lr: 1.0e-3
   epochs: 2                    # passes over each collected batch
   minibatch: 2048

@@ -45,6 +45,7 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     critic_warmup_updates: int = 5
     robot_steps: float = 2e6
+    init_log_std: float = -2.3
 
 
 @dataclass

@@ -142,6 +142,11 @@ class Trainer:
 
     def ppo_round(self) -> dict[str, float]:
         p = self.cfg.ppo
+        if self.state["ppo_updates"] == 0 and self.state["bc_steps"] > 0:
+            # Exploration noise of the warm-started policy: the BC actor's mean is already a
+            # driver, and the initial std (0.37) would make it crash half its episodes.
+            with torch.no_grad():
+                self.model.actor.log_std.fill_(p.init_log_std)
         ro = self.collect(p.rollout_steps)
         adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal,
                        ro.truncated, ro.bootstrap, p.gamma, p.gae_lambda)
