@@ -15,6 +15,8 @@ setup: $(STAMP)
 $(STAMP): requirements.txt requirements-dev.txt $(wildcard src/*/setup.py src/*/package.xml)
 	@test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install --quiet -r requirements.txt
+	# pyrvo (RVO2 binding, NH-ORCA) declares a simulator package it never imports: skip its deps.
+	$(PY) -m pip install --quiet --no-deps pyrvo==0.4.3
 	$(PY) -m pip install --quiet -r requirements-dev.txt
 	$(MAKE) --no-print-directory build
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(addprefix -e src/,$(PKGS))

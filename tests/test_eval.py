@@ -4,10 +4,8 @@ import json
 
 import numpy as np
 import pytest
-
 from giant_local_nav.evaluation.harness import EpisodeSpec, run_episode
-from giant_local_nav.evaluation.metrics import (COLLISION, STUCK, SUCCESS, aggregate,
-                                                robot_records)
+from giant_local_nav.evaluation.metrics import COLLISION, STUCK, SUCCESS, aggregate, robot_records
 from giant_local_nav.evaluation.table import Cell, load_cell, save_cell, write_table
 from giant_sim.controllers import goal_seeking
 from giant_sim.lidar import beam_angles

@@ -17,7 +17,7 @@ setup(
         ("share/" + PACKAGE + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + PACKAGE + "/models", glob(PACKAGE + "/models/*")),
     ],
-    package_data={PACKAGE: ["models/*.onnx", "models/*.md", "models/*.json"]},
+    package_data={PACKAGE: ["models/*.onnx", "models/*.md", "models/*.json", "models/*.npz"]},
     include_package_data=True,
     install_requires=["setuptools"],
     zip_safe=False,

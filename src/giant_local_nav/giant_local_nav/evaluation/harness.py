@@ -10,18 +10,19 @@ layout, the noise and the policy's own randomness all derive from ``spec.seed``.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 from giant_planner.errors import PlanningError
 from giant_planner.grid import OccupancyMap
 from giant_planner.planner import GlobalPlanner
 from giant_sim.occupancy import occupancy_grid
+from giant_sim.params import shared_params
 from giant_sim.scenarios import Scenario, load_scenario
 from giant_sim.world import ACTIVE, World
 
 from ..observation import disc_neighbours, running_target
-from ..policy_api import EpisodeContext, Policy, StepInput
+from ..policy_api import EpisodeContext, Policy, StepInput, robot_params_for
 from .metrics import RobotRecord, aggregate, robot_records
 
 NEIGHBOUR_SOURCES = ("tracker", "truth")
@@ -136,7 +137,10 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
     t_wall = time.perf_counter()
     sc = load_scenario(spec.scenario, agents=spec.agents, seed=spec.seed)
     noisy = spec.noise == "paper"
-    world = World(sc, seed=spec.seed, noise=noisy)
+    # A policy may declare other robot limits (GA3C-CADRL turns at 5.23 rad/s, as in the paper).
+    base = shared_params()
+    params = replace(base, robot=robot_params_for(policy, base.robot))
+    world = World(sc, seed=spec.seed, noise=noisy, params=params)
     limit = world.params.episode.max_time_s if spec.max_time_s is None else spec.max_time_s
     paths, lengths = plan_paths(sc, planner)
     horizon = world.params.episode.path_horizon
