@@ -226,6 +226,8 @@ class LocalNavNode(Node):
             self._report(i, s)
 
     def _publish(self, i: int, v: float, w: float) -> None:
+        if not self.context.ok():   # Ctrl-C: the context is gone, a timer may still fire once
+            return
         msg = Twist()
         msg.linear.x, msg.angular.z = v, w
         self.pubs[i].publish(msg)

@@ -210,6 +210,8 @@ class SimNode(Node):
         self.send(self.outbox)
 
     def send(self, outbox: list) -> None:
+        if not self.context.ok():   # Ctrl-C: the context is gone, a timer may still fire once
+            return
         for pub, msg in outbox:
             pub.publish(msg)
         self.last_send_wall = time.monotonic()
