@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import hashlib
 import io
-import os
 import pickle
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
+from giant_sim.atomic import write_bytes
 
 MAGIC = b"GIANT-CKPT-1\n"
 
@@ -25,23 +24,11 @@ class CheckpointError(RuntimeError):
 
 
 def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     torch.save(payload, buf, pickle_protocol=pickle.HIGHEST_PROTOCOL)
     data = buf.getvalue()
     digest = hashlib.sha256(data).hexdigest().encode()
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(MAGIC + digest + b"\n" + data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
+    return write_bytes(path, MAGIC + digest + b"\n" + data)
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
