@@ -107,3 +107,17 @@ def test_deterministic_episode():
     for x, y in zip(runs[0], runs[1], strict=True):
         np.testing.assert_array_equal(x, y)
     assert np.any(runs[0][1] == ACTIVE) or np.any(runs[0][1] != ACTIVE)
+
+
+def test_polygon_obstacle_contacts_lidar_and_grid():
+    from giant_sim.occupancy import OCCUPIED, occupancy_grid
+
+    g = StaticGeometry(bounds=(-3, -3, 3, 3))
+    g.add_polygon(np.array([[1.0, -0.5], [2.0, -0.5], [2.0, 0.5], [1.0, 0.5]]))
+    w = World(Scenario("poly", g, np.array([[0.0, 0.0, 0.0]]), np.array([[-2.0, 0.0]])))
+    assert w.scan()[0, 60] == pytest.approx(1.0, abs=1e-12)   # the face at x = 1
+    run(w, [1.0, 0.0], 12)
+    assert w.status[0] == COLLIDED and 0.8 <= w.event_time[0] <= 0.8 + H + 1e-9
+    gm = occupancy_grid(g, 0.05)
+    inside = gm.world_to_cell(np.array([1.5, 0.0]))
+    assert gm.data[inside[0], inside[1]] == OCCUPIED
