@@ -264,15 +264,19 @@ def plot_curves(log: Path, out: Path) -> Path | None:
 
 
 def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
-                     last: dict | None) -> None:
+                     last: dict | None, curve: Path | None = None) -> None:
+    trained = state.get("commands") or ["(not recorded)"]
     lines = [f"# {path.stem} model card", "",
-             f"- variant: `{cfg.variant}`", f"- command: `giant_train {' '.join(argv)}`",
+             f"- variant: `{cfg.variant}`",
+             "- training command(s): " + "; ".join(f"`{c}`" for c in trained),
+             f"- written by: `giant_train {' '.join(argv)}`",
              f"- seed: {cfg.seed}",
              f"- robot-steps: {int(state['bc_steps'])} behaviour cloning (DAgger) + "
              f"{int(state['ppo_steps'])} PPO",
              f"- updates: {state['update']}", f"- wall time: {state['wall_s'] / 3600:.2f} h",
              "- produced by this repository's `giant_train` "
-             "(giant_local_nav/training); config below", "",
+             "(giant_local_nav/training); config below",
+             f"- learning curve: `{curve.name}`" if curve else "- learning curve: none", "",
              "## Final training metrics", "", "```json", json.dumps(last or {}, indent=2), "```",
              "", "## Config", "", "```json", json.dumps(cfg.to_dict(), indent=2), "```", ""]
     path.write_text("\n".join(lines))
@@ -291,6 +295,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a config value, e.g. --set ppo.robot_steps=5e6")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--export-only", metavar="DIR",
+                    help="export the output dir's checkpoint as it is (ONNX, model card, "
+                         "learning curve) into DIR, without training")
     args = ap.parse_args(argv)
     try:
         cfg = load_train_config(args.config)
@@ -317,25 +324,43 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(cfg.threads)
     out = Path(cfg.output_dir)
     trainer = Trainer(cfg, out, pick_device(cfg.device))
-    if args.resume:
+    if args.resume or args.export_only:
         try:
             trainer.restore(load_checkpoint(out / "checkpoint.pt"))
         except CheckpointError as e:
             print(f"giant_train: error: {e}", file=sys.stderr)
             return 2
-        print(f"giant_train: resumed at update {trainer.state['update']}", file=sys.stderr)
+        print(f"giant_train: loaded update {trainer.state['update']}", file=sys.stderr)
+    if args.export_only:
+        export(trainer, out, Path(args.export_only), argv)
+        return 0
+    trainer.state.setdefault("commands", []).append("giant_train " + " ".join(argv))
     code = trainer.run(args.max_updates, progress=not args.no_progress)
-    plot_curves(out / "train_log.csv", out / "learning_curve.png")
     if code == 0 and trainer.done():
-        model = out / f"{cfg.variant if cfg.variant != 'giant' else 'giant'}.onnx"
-        export_onnx(trainer.model.cpu(), model)
-        last = None
+        export(trainer, out, out, argv)
+    else:
+        plot_curves(out / "train_log.csv", out / "learning_curve.png")
+    return code
+
+
+MODEL_FILES = {"giant": "giant", "no_gp": "giant_no_gp", "no_gnn": "giant_no_gnn"}
+
+
+def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
+    """ONNX model, model card and learning curve of the trainer's current state in ``dest``."""
+    cfg = trainer.cfg
+    dest.mkdir(parents=True, exist_ok=True)
+    model = dest / f"{MODEL_FILES[cfg.variant]}.onnx"
+    export_onnx(trainer.model.cpu(), model)
+    curve = plot_curves(out / "train_log.csv", dest / f"{model.stem}_learning_curve.png")
+    rows = []
+    if (out / "train_log.csv").exists():
         with (out / "train_log.csv").open() as f:
             rows = list(csv.DictReader(f))
-            last = rows[-1] if rows else None
-        write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv, last)
-        print(f"giant_train: wrote {model}")
-    return code
+    write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv,
+                     rows[-1] if rows else None, curve)
+    print(f"giant_train: wrote {model}")
+    return model
 
 
 if __name__ == "__main__":
