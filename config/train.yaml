@@ -38,6 +38,7 @@ ppo:                           # paper, Table I (+ rollout and minibatch sizes: 
   robot_steps: 2.0e+6          # PPO budget in robot-steps
   init_log_std: -2.3           # action std exp(-2.3) = 0.1 when PPO starts from the BC actor (ours)
 bc:                            # behaviour-cloning / DAgger warm start from a privileged expert (ours)
+  expert: nh-orca              # nh-orca (the baseline, true states) | potential_field (built-in controller)
   robot_steps: 1.5e+6          # robot-steps of expert-labelled data collected
   beta_start: 1.0              # probability of executing the expert's action (DAgger mixing)
   beta_end: 0.0

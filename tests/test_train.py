@@ -136,3 +136,19 @@ def test_bad_config_is_a_clear_error():
     with pytest.raises(ConfigError, match="expected a number"):
         from_dict({"ppo": {"epochs": "many"}})
     assert isinstance(ActorCritic("no_gnn"), ActorCritic)
+
+
+@pytest.mark.parametrize("expert", ["nh-orca", "potential_field"])
+def test_experts_drive_the_training_worlds(tmp_path, expert):
+    from giant_local_nav.training.env import VecNavEnv
+
+    cfg = tiny_config(tmp_path)
+    cfg.bc.expert = expert
+    env = VecNavEnv(cfg, seed=2)
+    for _ in range(150):
+        a = env.expert_actions()
+        assert np.all(np.isfinite(a))
+        assert np.all((a[:, 0] >= 0) & (a[:, 0] <= 1) & (np.abs(a[:, 1]) <= 1))
+        env.step(a)
+    rates = env.pop_stats().rates()
+    assert rates["episodes"] >= 2 and rates["success"] >= 0.7

@@ -10,6 +10,8 @@ from giant_sim.params import ConfigError, config_dir, load_yaml
 
 from ..params import check_variant
 
+EXPERTS = ("nh-orca", "potential_field")
+
 
 @dataclass
 class EnvConfig:
@@ -50,6 +52,7 @@ class PPOConfig:
 
 @dataclass
 class BCConfig:
+    expert: str = "nh-orca"
     robot_steps: float = 1e6
     beta_start: float = 1.0
     beta_end: float = 0.2
@@ -110,6 +113,9 @@ def from_dict(data: dict[str, Any], where: str = "train config") -> TrainConfig:
     check_variant(cfg.variant)
     if cfg.device not in ("auto", "cpu", "cuda"):
         raise ConfigError(f"{where}: device '{cfg.device}' invalid; accepted: auto, cpu, cuda")
+    if cfg.bc.expert not in EXPERTS:
+        raise ConfigError(f"{where}: bc.expert '{cfg.bc.expert}' invalid; accepted: "
+                          f"{list(EXPERTS)}")
     if cfg.env.worlds < 1 or cfg.env.max_robots < 1:
         raise ConfigError(f"{where}: env.worlds and env.max_robots must be >= 1")
     return cfg

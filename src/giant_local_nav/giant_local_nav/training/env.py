@@ -113,6 +113,7 @@ class VecNavEnv:
         """Checkpoints pickle the environment; the planner (compiled tcod graph) is rebuilt."""
         state = dict(self.__dict__)
         state.pop("planner", None)
+        state.pop("experts", None)   # RVO2 simulators: rebuilt per world on demand
         return state
 
     def __setstate__(self, state: dict) -> None:
@@ -191,11 +192,49 @@ class VecNavEnv:
         return self.world.active.reshape(-1)
 
     def expert_actions(self) -> np.ndarray:
-        """Normalised actions of the privileged expert (true pose, the shown running target)."""
-        poses = self.world.poses.reshape(-1, 3)
-        cmds = goal_seeking(poses, self.target, self.history.frames[:, -1], self.angles,
-                            self.sp.robot)
-        return np.column_stack([cmds[:, 0] / self.sp.robot.v_max, cmds[:, 1] / self.sp.robot.w_max])
+        """Normalised actions of the privileged expert for every slot.
+
+        ``nh-orca``: the NH-ORCA baseline per world with the true states of every robot and
+        the running target on its path; ``potential_field``: the built-in controller on the
+        shown running target with the true pose and the current scan.
+        """
+        if self.cfg.bc.expert == "potential_field":
+            poses = self.world.poses.reshape(-1, 3)
+            cmds = goal_seeking(poses, self.target, self.history.frames[:, -1], self.angles,
+                                self.sp.robot)
+        else:
+            cmds = self._orca_commands()
+        return np.column_stack([cmds[:, 0] / self.sp.robot.v_max,
+                                cmds[:, 1] / self.sp.robot.w_max])
+
+    def _orca_commands(self) -> np.ndarray:
+        """(W*N, 2) NH-ORCA commands from the true state of every world."""
+        from ..baselines import make_baseline
+        from ..policy_api import EpisodeContext, StepInput
+
+        bw, N = self.world, self.N
+        out = np.zeros((self.W, N, 2))
+        if not hasattr(self, "experts") or len(self.experts) != self.W:
+            self.experts = [None] * self.W
+        wvel = bw.world_velocities
+        for k in range(self.W):
+            sc = bw.scenarios[k]
+            n = sc.n
+            if self.experts[k] is None:
+                self.experts[k] = make_baseline("nh-orca")
+                self.experts[k].reset(EpisodeContext.from_params(sc.geometry, n, self.sp))
+            poses = bw.poses[k, :n]
+            pts, v, _ = disc_neighbours(poses[None, :, :2], wvel[None, k, :n],
+                                        self.sp.robot.radius)
+            paths = [self.paths[k, i, :self.path_len[k, i]] for i in range(n)]
+            target = running_target(self.paths[k, :n], poses, self.obs_cfg.horizon,
+                                    self.path_len[k, :n]).point
+            step = StepInput(np.zeros((n, 1)), poses, bw.velocities[k, :n], bw.goals[k, :n],
+                             paths, target, [np.column_stack([pts[0, i], v[0, i]])
+                                             for i in range(n)],
+                             bw.active[k, :n], float(bw.time[k]))
+            out[k, :n] = self.experts[k].act(step)
+        return out.reshape(-1, 2)
 
     # ------------------------------------------------------------------ stepping
     def step(self, actions: np.ndarray) -> Step:
@@ -230,6 +269,8 @@ class VecNavEnv:
             for k in reset:
                 bw.reset_world(int(k), self._sample_scenario())
                 self._plan_world(int(k))
+                if getattr(self, "experts", None):
+                    self.experts[int(k)] = None
             slots = (reset[:, None] * N + np.arange(N)[None]).ravel()
             self.history.reset(slots)
             fresh = self._observe(reset)
