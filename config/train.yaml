@@ -43,7 +43,8 @@ bc:                            # behaviour-cloning / DAgger warm start from a pr
   beta_start: 1.0              # probability of executing the expert's action (DAgger mixing)
   beta_end: 0.0
   lr: 1.0e-3
-  epochs: 2                    # passes over each collected batch
+  epochs: 4                    # gradient steps per round = epochs x new samples / minibatch
+  buffer_size: 400000          # DAgger's aggregated dataset (most recent samples; 0 = none)
   minibatch: 2048
   rollout_steps: 32
 checkpoint_every: 10           # updates between checkpoints

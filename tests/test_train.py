@@ -152,3 +152,21 @@ def test_experts_drive_the_training_worlds(tmp_path, expert):
         env.step(a)
     rates = env.pop_stats().rates()
     assert rates["episodes"] >= 2 and rates["success"] >= 0.7
+
+
+def test_dagger_replay_buffer_aggregates(tmp_path):
+    from giant_local_nav.training.ppo import ReplayBuffer
+
+    obs = {"a": np.arange(6, dtype=np.float32).reshape(3, 2)}
+    buf = ReplayBuffer(4, obs, np.zeros((3, 2), np.float32))
+    buf.add(obs, np.ones((3, 2), np.float32))
+    buf.add({"a": np.full((3, 2), 9.0, np.float32)}, np.full((3, 2), 2.0, np.float32))
+    assert buf.size == 4 and buf.head == 2
+    assert sorted(buf.obs["a"][:, 0].tolist()) == [4.0, 9.0, 9.0, 9.0]
+    o, y = buf.sample(50, np.random.default_rng(0))
+    assert o["a"].shape == (50, 2) and set(y[:, 0].tolist()) <= {1.0, 2.0}
+    cfg = tiny_config(tmp_path)
+    cfg.bc.robot_steps, cfg.bc.buffer_size, cfg.bc.rollout_steps = 200, 1000, 4
+    tr = Trainer(cfg, tmp_path, torch.device("cpu"))
+    row = tr.step()
+    assert row["stage"] == "bc" and np.isfinite(row["bc_loss"]) and tr.bc_buffer.size > 0

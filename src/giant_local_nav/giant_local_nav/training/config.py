@@ -60,6 +60,7 @@ class BCConfig:
     epochs: int = 2
     minibatch: int = 2048
     rollout_steps: int = 32
+    buffer_size: int = 400000
 
 
 @dataclass

@@ -134,3 +134,48 @@ def bc_update(model: ActorCritic, opt_actor: torch.optim.Optimizer, obs: dict[st
             total += loss.item()
             count += 1
     return total / max(count, 1)
+
+
+class ReplayBuffer:
+    """A ring buffer of (observation, expert label) pairs for DAgger's aggregated dataset."""
+
+    def __init__(self, capacity: int, example: dict[str, np.ndarray], labels: np.ndarray):
+        self.capacity = int(capacity)
+        self.obs = {k: np.zeros((self.capacity,) + v.shape[1:], v.dtype)
+                    for k, v in example.items()}
+        self.labels = np.zeros((self.capacity,) + labels.shape[1:], np.float32)
+        self.size = 0
+        self.head = 0
+
+    def add(self, obs: dict[str, np.ndarray], labels: np.ndarray) -> None:
+        n = len(labels)
+        idx = (self.head + np.arange(n)) % self.capacity
+        for k, v in obs.items():
+            if v.shape[1:] != self.obs[k].shape[1:]:   # e.g. a different neighbour padding
+                raise ValueError(f"buffer field {k}: shape {v.shape[1:]} != "
+                                 f"{self.obs[k].shape[1:]}")
+            self.obs[k][idx] = v
+        self.labels[idx] = labels
+        self.head = int((self.head + n) % self.capacity)
+        self.size = min(self.capacity, self.size + n)
+
+    def sample(self, n: int, rng: np.random.Generator
+               ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        idx = rng.integers(0, self.size, n)
+        return {k: v[idx] for k, v in self.obs.items()}, self.labels[idx]
+
+
+def bc_replay_update(model: ActorCritic, opt_actor: torch.optim.Optimizer,
+                     buffer: ReplayBuffer, steps: int, minibatch: int,
+                     rng: np.random.Generator, device: torch.device) -> float:
+    """``steps`` behaviour-cloning gradient steps on minibatches drawn from ``buffer``."""
+    total = 0.0
+    for _ in range(steps):
+        obs, y = buffer.sample(minibatch, rng)
+        pred = model.actor({k: torch.as_tensor(v, device=device) for k, v in obs.items()})
+        loss = torch.mean((pred - torch.as_tensor(y, device=device)) ** 2)
+        opt_actor.zero_grad()
+        loss.backward()
+        opt_actor.step()
+        total += loss.item()
+    return total / max(steps, 1)

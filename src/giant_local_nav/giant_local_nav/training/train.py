@@ -34,7 +34,7 @@ from ..network import ActorCritic, as_tensors, export_onnx
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .config import TrainConfig, from_dict, load_train_config
 from .env import VecNavEnv
-from .ppo import Rollout, bc_update, gae, ppo_update
+from .ppo import ReplayBuffer, Rollout, bc_replay_update, bc_update, gae, ppo_update
 
 CSV_FIELDS = ["update", "stage", "robot_steps", "wall_s", "steps_per_s", "reward_per_step",
               "episodes", "success", "collision", "timeout", "return", "bc_loss",
@@ -62,6 +62,7 @@ class Trainer:
         self.state: dict[str, Any] = {"update": 0, "bc_steps": 0, "ppo_steps": 0,
                                       "ppo_updates": 0, "wall_s": 0.0}
         self.interrupted = False
+        self.bc_buffer: ReplayBuffer | None = None   # not checkpointed (hundreds of MB)
 
     # ------------------------------------------------------------------ persistence
     def checkpoint_payload(self) -> dict[str, Any]:
@@ -134,8 +135,19 @@ class Trainer:
             n_alive += int(alive.sum())
             env.step(np.where(use_expert[:, None], expert, mine))
         obs = {k: np.concatenate([o[k] for o in obs_list]) for k in obs_list[0]}
-        loss = bc_update(self.model, self.opt_bc, obs, np.concatenate(labels), bc.epochs,
-                         bc.minibatch, self.rng, self.device)
+        y = np.concatenate(labels)
+        if bc.buffer_size > 0:
+            # DAgger aggregates: train on minibatches drawn from everything collected so far
+            # (up to buffer_size), the same number of gradient steps as epochs over new data.
+            if self.bc_buffer is None:
+                self.bc_buffer = ReplayBuffer(bc.buffer_size, obs, y)
+            self.bc_buffer.add(obs, y)
+            steps = max(1, int(round(bc.epochs * len(y) / bc.minibatch)))
+            loss = bc_replay_update(self.model, self.opt_bc, self.bc_buffer, steps,
+                                    bc.minibatch, self.rng, self.device)
+        else:
+            loss = bc_update(self.model, self.opt_bc, obs, y, bc.epochs, bc.minibatch,
+                             self.rng, self.device)
         self.state["bc_steps"] += n_alive
         return {"stage": "bc", "robot_steps": n_alive, "bc_loss": loss,
                 "reward_per_step": float("nan")}
