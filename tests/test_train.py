@@ -170,3 +170,32 @@ def test_dagger_replay_buffer_aggregates(tmp_path):
     tr = Trainer(cfg, tmp_path, torch.device("cpu"))
     row = tr.step()
     assert row["stage"] == "bc" and np.isfinite(row["bc_loss"]) and tr.bc_buffer.size > 0
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    from rosutil import executable
+
+    out = tmp_path / "run"
+    args = [executable("giant_train"), "--output-dir", str(out), "--no-progress",
+            "--set", "env.worlds=2", "--set", "env.max_robots=4", "--set", "bc.robot_steps=0",
+            "--set", "ppo.rollout_steps=4", "--set", "ppo.minibatch=16", "--set",
+            "ppo.epochs=1", "--set", "ppo.robot_steps=1e9", "--set", "threads=1"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = out / "train_log.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not log.exists() or len(log.read_text().splitlines())
+                                           < 3):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    state = load_checkpoint(out / "checkpoint.pt")["state"]
+    assert state["update"] >= 2
+    r = subprocess.run(args + ["--resume", "--max-updates", "1"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert load_checkpoint(out / "checkpoint.pt")["state"]["update"] == state["update"] + 1
