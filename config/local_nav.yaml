@@ -13,6 +13,8 @@ local_nav_node:
     neighbour_source: tracked_clusters   # tracked_clusters (the tracker's topic) | none
     stale_timeout_s: 0.5      # scan/odom older than this -> zero Twist
     batch_window_s: 0.01      # pending scans of several robots are batched for this long at most
+    goal_hysteresis_m: 0.15   # once at the goal, stay stopped until odometry reads it farther than
+                              # episode.goal_tolerance + this (noisy odometry would restart the robot)
     onnx_threads: 1           # onnxruntime intra-op threads (one core per policy process)
     observation:
       goal_distance_clip: 10.0  # m; farther goals/targets read as this far (direction kept)

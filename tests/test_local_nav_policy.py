@@ -254,6 +254,18 @@ def test_controller_stale_inputs_and_goal_reached() -> None:
     cmds, status = nav.step([0], 10.6)
     assert status == [Status.AT_GOAL] and np.all(cmds == 0)
     assert nav.errors == 0
+    # Hysteresis: a noisy reading just beyond the tolerance does not restart the robot...
+    nav.goal_hysteresis = 0.15
+    nav.set_odom(0, (4.75, 0.0, 0.0), (0.0, 0.0), 10.6)
+    assert nav.step([0], 10.6)[1] == [Status.AT_GOAL]
+    # ... beyond tolerance + hysteresis it drives again, and a new goal clears the latch.
+    nav.set_odom(0, (4.6, 0.0, 0.0), (0.0, 0.0), 10.6)
+    assert nav.step([0], 10.6)[1] == [Status.OK]
+    nav.set_odom(0, (4.9, 0.0, 0.0), (0.0, 0.0), 10.6)
+    assert nav.step([0], 10.6)[1] == [Status.AT_GOAL]
+    nav.set_goal(0, (4.9, 0.3))
+    nav.set_odom(0, (4.9, 0.05, 0.0), (0.0, 0.0), 10.6)      # 0.25 m from the new goal
+    assert nav.step([0], 10.6)[1] == [Status.OK]
 
 
 def test_controller_nan_output_and_policy_failure_stop_and_count() -> None:

@@ -69,10 +69,13 @@ class LocalNavigator:
 
     def __init__(self, n: int, policy: Policy, cfg: ObservationConfig, variant: str, *,
                  goal_tolerance: float, stale_timeout_s: float, use_neighbours: bool = True,
+                 goal_hysteresis: float = 0.0,
                  v_max: float | None = None, w_max: float | None = None) -> None:
         self.n, self.policy, self.cfg, self.variant = n, policy, cfg, variant
         self.names = input_names(variant)
         self.goal_tolerance = float(goal_tolerance)
+        self.goal_hysteresis = float(goal_hysteresis)
+        self.at_goal = np.zeros(n, dtype=bool)   # reached the current goal (hysteresis)
         self.stale_timeout = float(stale_timeout_s)
         self.needs_graph = "nodes" in self.names
         self.use_neighbours = use_neighbours and self.needs_graph
@@ -142,6 +145,8 @@ class LocalNavigator:
         g = np.asarray(goal, dtype=np.float64).reshape(2)
         if not np.all(np.isfinite(g)):
             raise ValueError(f"goal must be finite, got {g}")
+        if not np.array_equal(g, self.goals[i]):
+            self.at_goal[i] = False
         self.goals[i] = g
 
     def set_neighbours(self, i: int, points: np.ndarray, velocities: np.ndarray,
@@ -166,7 +171,7 @@ class LocalNavigator:
             np.isnan(st), np.abs(now - st) > limit, np.isnan(ot), np.abs(now - ot) > limit,
             np.isnan(goals[:, 0]), np.array([p is None for p in plans]),
             np.array([p is not None and len(p) == 0 for p in plans]),
-            np.hypot(*(goals - self.poses[idx, :2]).T) <= self.goal_tolerance,
+            self._at_goal(idx, goals),
         ]
         if self.use_neighbours:
             nt = self.neighbours_time[idx]
@@ -174,6 +179,15 @@ class LocalNavigator:
         for k, cond in enumerate(checks, start=1):     # the first failing check names it
             code[(code == 0) & cond] = k
         return [_ORDER[c] for c in code]
+
+    def _at_goal(self, idx: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """Within the goal tolerance, or within tolerance + hysteresis once reached: a robot
+        standing at its goal must not restart because one noisy odometry reading is 0.21 m off."""
+        d = np.hypot(*(goals - self.poses[idx, :2]).T)
+        reached = (d <= self.goal_tolerance) | (self.at_goal[idx] &
+                                                (d <= self.goal_tolerance + self.goal_hysteresis))
+        self.at_goal[idx] = reached & ~np.isnan(goals[:, 0])
+        return reached
 
     # ---------------------------------------------------------------- policy
     def observe(self, robots: Sequence[int]) -> tuple[dict[str, np.ndarray], RunningTarget]:

@@ -88,6 +88,7 @@ class LocalNavNode(Node):
             "variant": lp.variant, "model": lp.model, "num_robots": lp.num_robots,
             "neighbour_source": lp.neighbour_source, "stale_timeout_s": lp.stale_timeout_s,
             "batch_window_s": lp.batch_window_s, "onnx_threads": lp.onnx_threads,
+            "goal_hysteresis_m": lp.goal_hysteresis_m,
             "observation.goal_distance_clip": lp.goal_distance_clip,
             "observation.max_neighbours": lp.max_neighbours,
             "robot.v_max": sp.robot.v_max, "robot.w_max": sp.robot.w_max,
@@ -121,7 +122,7 @@ class LocalNavNode(Node):
         n = len(self.namespaces)
         self.nav = LocalNavigator(
             n, self.policy, cfg, lp.variant, goal_tolerance=p["episode.goal_tolerance"],
-            stale_timeout_s=lp.stale_timeout_s,
+            stale_timeout_s=lp.stale_timeout_s, goal_hysteresis=lp.goal_hysteresis_m,
             use_neighbours=lp.neighbour_source == "tracked_clusters")
         self.window = lp.batch_window_s
         self.stale_timeout = lp.stale_timeout_s

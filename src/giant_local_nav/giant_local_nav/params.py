@@ -35,6 +35,7 @@ class LocalNavParams:
     stale_timeout_s: float
     batch_window_s: float
     onnx_threads: int
+    goal_hysteresis_m: float
     goal_distance_clip: float
     max_neighbours: int
 
@@ -47,6 +48,8 @@ class LocalNavParams:
             raise ConfigError(f"stale_timeout_s must be > 0, got {self.stale_timeout_s}")
         if self.batch_window_s < 0.0:
             raise ConfigError(f"batch_window_s must be >= 0, got {self.batch_window_s}")
+        if self.goal_hysteresis_m < 0.0:
+            raise ConfigError(f"goal_hysteresis_m must be >= 0, got {self.goal_hysteresis_m}")
         if self.onnx_threads < 1:
             raise ConfigError(f"onnx_threads must be >= 1, got {self.onnx_threads}")
         if self.goal_distance_clip <= 0.0:
@@ -79,6 +82,7 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
     names = {
         "variant": str, "model": str, "num_robots": int, "neighbour_source": str,
         "stale_timeout_s": float, "batch_window_s": float, "onnx_threads": int,
+        "goal_hysteresis_m": float,
         "observation.goal_distance_clip": float, "observation.max_neighbours": int,
     }
     kwargs: dict[str, Any] = {}
