@@ -66,11 +66,14 @@ class Trainer:
 
     # ------------------------------------------------------------------ persistence
     def checkpoint_payload(self) -> dict[str, Any]:
-        return {"config": self.cfg.to_dict(), "state": dict(self.state),
-                "model": self.model.state_dict(), "opt_actor": self.opt_actor.state_dict(),
-                "opt_critic": self.opt_critic.state_dict(), "opt_bc": self.opt_bc.state_dict(),
-                "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-                "env": self.env}
+        payload = {"config": self.cfg.to_dict(), "state": dict(self.state),
+                   "model": self.model.state_dict(), "opt_actor": self.opt_actor.state_dict(),
+                   "opt_critic": self.opt_critic.state_dict(),
+                   "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                   "env": self.env}
+        if self.state["bc_steps"] < self.cfg.bc.robot_steps:   # never used after the BC stage
+            payload["opt_bc"] = self.opt_bc.state_dict()
+        return payload
 
     def save(self) -> Path:
         return save_checkpoint(self.out / "checkpoint.pt", self.checkpoint_payload())
@@ -80,7 +83,8 @@ class Trainer:
         self.model.load_state_dict(payload["model"])
         self.opt_actor.load_state_dict(payload["opt_actor"])
         self.opt_critic.load_state_dict(payload["opt_critic"])
-        self.opt_bc.load_state_dict(payload["opt_bc"])
+        if "opt_bc" in payload:
+            self.opt_bc.load_state_dict(payload["opt_bc"])
         self.rng.bit_generator.state = payload["rng"]
         torch.set_rng_state(payload["torch_rng"])
         self.env = payload["env"]
