@@ -31,8 +31,10 @@ test: setup
 	$(VENV)/bin/ruff check src tests
 	$(VENV)/bin/python -m pytest -q tests
 
+# The whole stack over DDS: circle, 10 robots, lockstep, the shipped GIANT model (config/bringup.yaml).
 demo: setup
-	$(VENV)/bin/giant_demo --config config/demo.yaml
+	$(VENV)/bin/giant_bringup --scenario circle_eval --agents 10 --clock lockstep --episodes 1 \
+	  --max-time 60 --model "" --output results/demo --name demo
 
 bench: setup
 	$(VENV)/bin/giant_bench

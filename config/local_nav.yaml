@@ -16,6 +16,19 @@ local_nav_node:
     goal_hysteresis_m: 0.15   # once at the goal, stay stopped until odometry reads it farther than
                               # episode.goal_tolerance + this (noisy odometry would restart the robot)
     onnx_threads: 1           # onnxruntime intra-op threads (one core per policy process)
+    plan_goal_tolerance_m: 0.6  # a plan ending farther than this from the current goal is for an
+                              # old goal -> stop until the planner answers (planner.yaml's
+                              # search.snap_tolerance, 0.3 m, may move a plan's end that far)
+    max_plan_distance_m: 2.0  # farther than this from every plan point -> stop (garbage odometry
+                              # or a plan for another start; the planner replans at 0.5 m)
+    max_nan_fraction: 0.5     # a scan with more NaN (REP 117: erroneous) beams than this share
+                              # is a broken sensor, not open space -> rejected, robot stops
+    warn_throttle_s: 5.0      # s between repeated warnings for one robot and topic
+    sync_inputs: false        # lockstep: answer a scan only once odom and tracked_clusters with its
+                              # stamp are in (what the in-process evaluation does); the bringup
+                              # sets it in lockstep. false: answer every scan at once (real time)
+    sync_timeout_s: 2.0       # wall s: inputs of a held scan missing this long -> stop command
+    diagnostics_period_s: 1.0 # /diagnostics: per-robot status and input readiness, this often
     observation:
       goal_distance_clip: 10.0  # m; farther goals/targets read as this far (direction kept)
       max_neighbours: 16        # graph nodes kept (nearest first); padded with a mask

@@ -5,7 +5,16 @@ grid:
   doorway_eval: [5, 10, 15]
   corridor_eval: [8, 12, 16]
   random_eval: [10, 20, 40]
-ablation: {scenario: doorway_eval, agents: 15, methods: [giant, giant-no-gp, giant-no-gnn]}
+ablation:
+  scenario: doorway_eval
+  agents: 15
+  methods: [giant, giant-no-gp, giant-no-gnn]
+  # The paper's ablation table (250 trials each), per method: success %, stuck %, collision %,
+  # extra time s, average speed m/s.
+  paper:
+    giant: {success: 96.7, stuck: 3.3, collision: 0.0, extra_time: 18.7, speed: 0.42}
+    giant-no-gp: {success: 92.7, stuck: 7.1, collision: 0.2, extra_time: 21.8, speed: 0.34}
+    giant-no-gnn: {success: 93.2, stuck: 2.2, collision: 4.6, extra_time: 14.7, speed: 0.57}
 paper:
   nh-orca:
     success: [100, 100, 72.5, 32, 31, 32.7, 95, 91.67, 80, 93, 95.5, 97.25]

@@ -11,10 +11,13 @@ planner_node:
     num_robots: 0                # > 0 with empty robot_namespaces: serve robot_0..robot_{n-1}
     map_topic: /map              # nav_msgs/OccupancyGrid, reliable + transient_local, depth 1
     frame_id: map                # global frame: goals must be in it, plans are published in it
+    warn_throttle_s: 5.0         # s between repeated warnings for one robot and topic
     grid:
       occupied_threshold: 65     # cell value >= this (0..100) is an obstacle (map_server's 0.65)
       free_threshold: 25         # cell value <= this is free; values in between count as unknown
       unknown: obstacle          # unknown (-1) cells and the outside of the map: obstacle | free
+      max_cells: 16000000        # larger maps are refused (4000 x 4000 takes ~5 s and 1.4 GB to
+                                 # prepare; 0 = no limit)
     inflation:
       safety_margin: 0.1         # m added to robot.radius: the plan keeps the body this far from
                                  # walls (0.3 m centre clearance fits the 0.8 m doorway_eval door)
@@ -35,3 +38,4 @@ planner_node:
       distance: 0.5              # m: replan when the robot is farther than this from its plan
                                  # (0 = never; a re-sent goal_pose always replans)
       min_interval: 1.0          # s: at most one deviation-triggered replan per robot per this
+                                 # (node clock: sim time with use_sim_time)

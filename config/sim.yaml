@@ -17,3 +17,10 @@ sim_node:
     publish_ground_truth: true  # /<ns>/ground_truth (noise-free), for evaluation only
     exit_when_done: false       # shut down once every robot has arrived or collided
     warn_throttle_s: 2.0        # minimum seconds between repeated warnings of one kind
+    start_paused: false         # publish step 0 (map, goals, odom; scans only once started) and wait
+                                # for the ~/start service (std_srvs/Trigger) before the first step
+    hold_when_done: false       # stop stepping once the episode is over: every robot arrived or
+                                # collided, or the time limit passed (the state stays published)
+    max_time_s: 0.0             # hold_when_done time limit in sim seconds; 0 = robot.yaml episode.max_time_s
+    scan_drop_fraction: 0.0     # fault injection: share of scans not published (seeded by seed;
+                                # lockstep does not wait for the robots whose scan was dropped)

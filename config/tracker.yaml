@@ -11,6 +11,8 @@ tracker_node:
       odom_max_age_s: 0.25         # a scan uses the odometry closest in stamp, at most this far off
       warn_throttle_s: 2.0         # s between repeated warnings about malformed messages
       marker_height_m: 0.3         # height of the RViz cylinder drawn per track
+      max_map_cells: 16000000      # larger maps are refused (static returns are then accumulated;
+                                   # 4000 x 4000 costs ~5 s and 1.4 GB to prepare; 0 = no limit)
     scan:
       max_range_m: 0.0             # ignore returns beyond this (0: the scan's own range_max)
       no_return_margin_m: 0.01     # returns within this of range_max are "no return" (sim convention)

@@ -1,7 +1,7 @@
 # giant_train defaults. PPO hyperparameters and reward are the paper's Table I; everything
 # marked "ours" is a CPU-efficiency or sample-efficiency choice documented in the README.
 seed: 0
-variant: giant                 # giant | no_gp | no_gnn
+variant: giant                 # giant | no_gp | no_gnn | drl_nav (the DRL-Nav baseline: config/drl_nav.yaml)
 device: auto                   # auto (GPU when present) | cpu | cuda
 threads: 2                     # torch CPU threads
 env:

@@ -7,8 +7,6 @@ reported as the closest point of each body (as the tracker does).
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from giant_local_nav.baselines import BASELINES, make_baseline
@@ -16,6 +14,7 @@ from giant_local_nav.policy_api import (
     EpisodeContext,
     Policy,
     StepInput,
+    params_for,
     perceived_neighbours,
     robot_params_for,
     running_targets,
@@ -33,8 +32,7 @@ def drive(policy: Policy, sc: Scenario, *, noise: bool = True, seed: int = 0,
 
     ``corrupt(step)`` may spoil a StepInput before the policy sees it; ``watch(world)`` is
     called after every step."""
-    base = shared_params()
-    params = replace(base, robot=robot_params_for(policy, base.robot))
+    params = params_for(policy, shared_params())      # the method's own limits and LiDAR
     world = World(sc, seed=seed, noise=noise, params=params)
     policy.reset(EpisodeContext.from_params(sc.geometry, sc.n, params=params, seed=seed))
     paths = straight_paths(sc.starts, sc.goals)

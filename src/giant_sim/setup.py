@@ -30,6 +30,8 @@ setup(
             "sim_node = giant_sim.node:main",
             "giant_demo = giant_sim.demo:main",
             "giant_bench = giant_sim.bench_cli:main",
+            "giant_record = giant_sim.record:main",
+            "giant_topic = giant_sim.topic_tool:main",
         ],
         "giant_bench.sections": [
             "sim = giant_sim.bench:run",

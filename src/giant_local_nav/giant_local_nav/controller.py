@@ -11,6 +11,7 @@ policy output -- the command is zero and the reason is reported and counted.
 from __future__ import annotations
 
 import enum
+import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 
@@ -29,6 +30,7 @@ from .observation import (
     running_target,
     runtime_pad,
 )
+from .validation import check_beam_count, check_nan_fraction
 
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
 
@@ -41,6 +43,8 @@ class Status(enum.Enum):
     NO_GOAL = "no_goal"
     NO_PLAN = "no_plan"
     EMPTY_PLAN = "empty_plan"
+    PLAN_FOR_OLD_GOAL = "plan_for_old_goal"
+    OFF_PLAN = "off_plan"
     NO_SCAN = "no_scan"
     STALE_SCAN = "stale_scan"
     NO_ODOM = "no_odom"
@@ -52,8 +56,8 @@ class Status(enum.Enum):
 
 
 _ORDER = (Status.OK, Status.NO_SCAN, Status.STALE_SCAN, Status.NO_ODOM, Status.STALE_ODOM,
-          Status.NO_GOAL, Status.NO_PLAN, Status.EMPTY_PLAN, Status.AT_GOAL,
-          Status.NO_NEIGHBOURS, Status.STALE_NEIGHBOURS)
+          Status.NO_GOAL, Status.NO_PLAN, Status.EMPTY_PLAN, Status.PLAN_FOR_OLD_GOAL,
+          Status.OFF_PLAN, Status.AT_GOAL, Status.NO_NEIGHBOURS, Status.STALE_NEIGHBOURS)
 """Readiness checks in priority order (``readiness`` reports the first that fails)."""
 
 ERRORS = (Status.BAD_OUTPUT, Status.POLICY_ERROR)
@@ -69,13 +73,17 @@ class LocalNavigator:
 
     def __init__(self, n: int, policy: Policy, cfg: ObservationConfig, variant: str, *,
                  goal_tolerance: float, stale_timeout_s: float, use_neighbours: bool = True,
-                 goal_hysteresis: float = 0.0,
+                 goal_hysteresis: float = 0.0, plan_goal_tolerance: float = math.inf,
+                 max_nan_fraction: float = 1.0, max_plan_distance: float = math.inf,
                  v_max: float | None = None, w_max: float | None = None) -> None:
         self.n, self.policy, self.cfg, self.variant = n, policy, cfg, variant
         self.names = input_names(variant)
         self.goal_tolerance = float(goal_tolerance)
         self.goal_hysteresis = float(goal_hysteresis)
         self.at_goal = np.zeros(n, dtype=bool)   # reached the current goal (hysteresis)
+        self.plan_goal_tolerance = float(plan_goal_tolerance)   # inf: any plan is for the goal
+        self.max_nan_fraction = float(max_nan_fraction)
+        self.max_plan_distance = float(max_plan_distance)        # inf: never off the plan
         self.stale_timeout = float(stale_timeout_s)
         self.needs_graph = "nodes" in self.names
         self.use_neighbours = use_neighbours and self.needs_graph
@@ -98,13 +106,16 @@ class LocalNavigator:
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
-                 range_min: float, range_max: float, t: float) -> None:
+                 range_min: float, range_max: float, t: float,
+                 angle_max: float | None = None) -> None:
         """Queue a scan for robot ``i``'s history (ValueError now for an impossible scan).
 
         Resampling is deferred to the next ``step``/``observe`` so that the scans of all
         robots sharing a sensor geometry are resampled in one vectorised call.
         """
         r = self.resampler.check(ranges, angle_min, angle_increment, range_min, range_max)
+        check_beam_count(r.shape[-1], float(angle_min), float(angle_increment), angle_max)
+        check_nan_fraction(r, self.max_nan_fraction)
         if i in self._raw:                      # a second scan before a step: keep both
             self._push_scans()
         self._raw[i] = (r, (r.shape[-1], float(angle_min), float(angle_increment),
@@ -144,7 +155,7 @@ class LocalNavigator:
         """Final goal (x, y) in the map frame."""
         g = np.asarray(goal, dtype=np.float64).reshape(2)
         if not np.all(np.isfinite(g)):
-            raise ValueError(f"goal must be finite, got {g}")
+            raise ValueError(f"pose.position: the goal must be finite, got {g}")
         if not np.array_equal(g, self.goals[i]):
             self.at_goal[i] = False
         self.goals[i] = g
@@ -156,7 +167,29 @@ class LocalNavigator:
         vel = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
         if len(pts) != len(vel):
             raise ValueError(f"{len(pts)} neighbour points but {len(vel)} velocities")
+        if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(vel))):
+            raise ValueError("x, y, vx, vy: neighbour points and velocities must be finite")
         self.points[i], self.point_velocities[i], self.neighbours_time[i] = pts, vel, t
+
+    def invalidate(self, i: int, what: str) -> None:
+        """Forget robot ``i``'s ``what`` (scan, odom, plan, goal, neighbours): its last
+        message of that kind was unusable, so the robot stands still until a good one comes
+        instead of driving on an older value."""
+        if what == "scan":
+            self._raw.pop(i, None)
+            self.scan_time[i] = np.nan
+        elif what == "odom":
+            self.odom_time[i] = np.nan
+        elif what == "plan":
+            self.plans[i] = None
+        elif what == "goal":
+            self.goals[i] = np.nan
+            self.at_goal[i] = False
+        elif what == "neighbours":
+            self.neighbours_time[i] = np.nan
+        else:
+            raise ValueError(f"invalidate: unknown input {what!r}; accepted: scan, odom, plan, "
+                             "goal, neighbours")
 
     # ---------------------------------------------------------------- gating
     def readiness(self, robots: Sequence[int] | int, now: float) -> list[Status]:
@@ -171,6 +204,8 @@ class LocalNavigator:
             np.isnan(st), np.abs(now - st) > limit, np.isnan(ot), np.abs(now - ot) > limit,
             np.isnan(goals[:, 0]), np.array([p is None for p in plans]),
             np.array([p is not None and len(p) == 0 for p in plans]),
+            self._plan_for_old_goal(plans, goals),
+            self._off_plan(idx, plans),
             self._at_goal(idx, goals),
         ]
         if self.use_neighbours:
@@ -179,6 +214,28 @@ class LocalNavigator:
         for k, cond in enumerate(checks, start=1):     # the first failing check names it
             code[(code == 0) & cond] = k
         return [_ORDER[c] for c in code]
+
+    def _plan_for_old_goal(self, plans: list, goals: np.ndarray) -> np.ndarray:
+        """The plan ends farther than ``plan_goal_tolerance`` from the current goal: it was
+        made for the previous goal and the planner has not answered the new one yet."""
+        if not math.isfinite(self.plan_goal_tolerance):
+            return np.zeros(len(plans), dtype=bool)
+        ends = np.array([p[-1] if p is not None and len(p) else (np.nan, np.nan)
+                         for p in plans]).reshape(-1, 2)
+        return np.hypot(*(ends - goals).T) > self.plan_goal_tolerance   # NaN -> False
+
+    def _off_plan(self, idx: np.ndarray, plans: list) -> np.ndarray:
+        """Farther than ``max_plan_distance`` from every point of the plan: the pose or the
+        plan is wrong (garbage odometry, a plan made for another start); the planner replans
+        long before a working robot gets this far (planner.yaml replan.distance)."""
+        out = np.zeros(len(plans), dtype=bool)
+        if not math.isfinite(self.max_plan_distance):
+            return out
+        for j, (i, p) in enumerate(zip(idx, plans, strict=True)):
+            if p is not None and len(p):
+                d2 = np.square(p - self.poses[i, :2]).sum(axis=1).min()
+                out[j] = not d2 <= self.max_plan_distance ** 2
+        return out
 
     def _at_goal(self, idx: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Within the goal tolerance, or within tolerance + hysteresis once reached: a robot

@@ -40,24 +40,34 @@ def model_dirs() -> list[Path]:
     return dirs
 
 
-def shipped_model(variant: str) -> Path:
-    """The shipped model file of ``variant``; ModelError naming the searched paths if absent."""
-    name = MODEL_FILES[check_variant(variant)]
+def shipped_file(name: str, what: str) -> Path:
+    """The shipped model file ``name`` (of ``what``, for the message); ModelError naming the
+    searched paths if absent."""
     searched = [d / name for d in model_dirs()]
     for candidate in searched:
         if candidate.is_file():
             return candidate
-    raise ModelError(f"no shipped model for variant {variant!r}: {name} not found in "
+    raise ModelError(f"no shipped model for {what}: {name} not found in "
                      f"{[str(p) for p in searched]}; train one with giant_train or set the "
                      "'model' parameter to an ONNX file")
 
 
-def resolve_model(model: str | os.PathLike | None, variant: str) -> Path:
-    """The ``model`` parameter as a path: itself when given, else the variant's shipped file."""
+def resolve_file(model: str | os.PathLike | None, name: str, what: str) -> Path:
+    """The ``model`` parameter as a path: itself when given, else the shipped file ``name``."""
     if model is None or str(model) == "":
-        return shipped_model(variant)
+        return shipped_file(name, what)
     path = Path(model).expanduser()
     if not path.is_file():
         raise ModelError(f"model file not found: {path} (parameter 'model'; leave it empty for "
-                         f"the shipped {MODEL_FILES[check_variant(variant)]})")
+                         f"the shipped {name})")
     return path
+
+
+def shipped_model(variant: str) -> Path:
+    """The shipped model file of ``variant``; ModelError naming the searched paths if absent."""
+    return shipped_file(MODEL_FILES[check_variant(variant)], f"variant {variant!r}")
+
+
+def resolve_model(model: str | os.PathLike | None, variant: str) -> Path:
+    """The ``model`` parameter as a path: itself when given, else the variant's shipped file."""
+    return resolve_file(model, MODEL_FILES[check_variant(variant)], f"variant {variant!r}")

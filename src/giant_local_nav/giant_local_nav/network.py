@@ -156,18 +156,23 @@ class GiantBackbone(nn.Module):
         return self.trunk(torch.cat(parts, dim=-1))
 
 
-class GiantActor(nn.Module):
-    """Gaussian policy: mean (B, 2) with v = sigmoid, w = tanh, and a learned log std (2,)."""
+class GaussianActor(nn.Module):
+    """Gaussian policy on any backbone: mean (B, 2) with v = sigmoid, w = tanh, and a learned
+    state-independent log std (2,). Shared by GIANT and the DRL-Nav baseline, whose papers
+    both use these heads; subclasses set ``variant``, ``obs_cfg`` and ``net_cfg`` (export)."""
 
-    def __init__(self, variant: str, obs: ObservationConfig, cfg: NetConfig) -> None:
+    variant: str
+    obs_cfg: ObservationConfig
+    net_cfg: object
+
+    def __init__(self, backbone: nn.Module, width: int, log_std_init: float) -> None:
         super().__init__()
-        self.variant, self.obs_cfg, self.net_cfg = variant, obs, cfg
-        self.backbone = GiantBackbone(variant, obs, cfg)
-        self.head = nn.Linear(cfg.trunk, 2)
+        self.backbone = backbone
+        self.head = nn.Linear(width, 2)
         with torch.no_grad():                      # start near-uniform: small initial logits
             self.head.weight.mul_(0.01)
             self.head.bias.zero_()
-        self.log_std = nn.Parameter(torch.full((2,), float(cfg.log_std_init)))
+        self.log_std = nn.Parameter(torch.full((2,), float(log_std_init)))
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         """The deterministic action (the distribution's mean), normalised units."""
@@ -180,34 +185,57 @@ class GiantActor(nn.Module):
         return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
 
 
-class GiantCritic(nn.Module):
-    """State value V(o) (B,) with the actor's structure."""
+class ValueCritic(nn.Module):
+    """State value V(o) (B,): a linear head on any backbone."""
 
-    def __init__(self, variant: str, obs: ObservationConfig, cfg: NetConfig) -> None:
+    def __init__(self, backbone: nn.Module, width: int) -> None:
         super().__init__()
-        self.backbone = GiantBackbone(variant, obs, cfg)
-        self.head = nn.Linear(cfg.trunk, 1)
+        self.backbone = backbone
+        self.head = nn.Linear(width, 1)
 
     def forward(self, obs: dict[str, torch.Tensor]) -> torch.Tensor:
         return self.head(self.backbone(obs)).squeeze(-1)
 
 
-class ActorCritic(nn.Module):
-    """The PPO pair: ``actor`` and ``critic`` with identical structure and separate weights."""
+class ActorCriticPair(nn.Module):
+    """A PPO pair: ``actor`` and ``critic`` with separate weights (what training drives)."""
 
-    def __init__(self, variant: str = "giant", obs: ObservationConfig | None = None,
-                 cfg: NetConfig | None = None) -> None:
+    def __init__(self, actor: GaussianActor, critic: ValueCritic) -> None:
         super().__init__()
-        obs = obs or ObservationConfig.default()
-        cfg = cfg or NetConfig()
-        self.variant, self.obs_cfg, self.net_cfg = check_variant(variant), obs, cfg
-        self.actor = GiantActor(variant, obs, cfg)
-        self.critic = GiantCritic(variant, obs, cfg)
+        self.variant, self.obs_cfg, self.net_cfg = actor.variant, actor.obs_cfg, actor.net_cfg
+        self.actor = actor
+        self.critic = critic
 
     def forward(self, obs: dict[str, torch.Tensor]
                 ) -> tuple[torch.distributions.Normal, torch.Tensor]:
         """(action distribution, value) for a batch of observations."""
         return self.actor.distribution(obs), self.critic(obs)
+
+
+class GiantActor(GaussianActor):
+    """The GIANT policy: ``GiantBackbone`` + the Gaussian (v, w) heads."""
+
+    def __init__(self, variant: str, obs: ObservationConfig, cfg: NetConfig) -> None:
+        super().__init__(GiantBackbone(variant, obs, cfg), cfg.trunk, cfg.log_std_init)
+        self.variant, self.obs_cfg, self.net_cfg = variant, obs, cfg
+
+
+class GiantCritic(ValueCritic):
+    """State value V(o) (B,) with the actor's structure."""
+
+    def __init__(self, variant: str, obs: ObservationConfig, cfg: NetConfig) -> None:
+        super().__init__(GiantBackbone(variant, obs, cfg), cfg.trunk)
+
+
+class ActorCritic(ActorCriticPair):
+    """The GIANT PPO pair: actor and critic with identical structure and separate weights."""
+
+    def __init__(self, variant: str = "giant", obs: ObservationConfig | None = None,
+                 cfg: NetConfig | None = None) -> None:
+        obs = obs or ObservationConfig.default()
+        cfg = cfg or NetConfig()
+        check_variant(variant)
+        super().__init__(GiantActor(variant, obs, cfg), GiantCritic(variant, obs, cfg))
 
 
 def as_tensors(obs: dict, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:
@@ -218,10 +246,10 @@ def as_tensors(obs: dict, device: torch.device | str = "cpu") -> dict[str, torch
 class _OnnxActor(nn.Module):
     """Positional-input wrapper so the ONNX graph has one named input per observation part."""
 
-    def __init__(self, actor: GiantActor) -> None:
+    def __init__(self, actor: GaussianActor) -> None:
         super().__init__()
         self.actor = actor
-        self.names = input_names(actor.variant)
+        self.names = tuple(actor.obs_cfg.input_shapes(actor.variant))
 
     def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
         return self.actor(dict(zip(self.names, inputs, strict=True)))
@@ -243,7 +271,7 @@ def example_inputs(obs: ObservationConfig, variant: str, batch: int = 2,
     return out
 
 
-def export_onnx(model: ActorCritic | GiantActor, path: str | os.PathLike,
+def export_onnx(model: ActorCriticPair | GaussianActor, path: str | os.PathLike,
                 opset: int = 17) -> Path:
     """Write the actor's deterministic policy to ``path`` as ONNX; returns the path.
 
@@ -258,9 +286,9 @@ def export_onnx(model: ActorCritic | GiantActor, path: str | os.PathLike,
     """
     import onnx  # export-time dependency only (requirements-dev)
 
-    actor = model.actor if isinstance(model, ActorCritic) else model
+    actor = model.actor if isinstance(model, ActorCriticPair) else model
     variant = actor.variant
-    names = list(input_names(variant))
+    names = list(actor.obs_cfg.input_shapes(variant))   # the variant's input names, in order
     wrapper = _OnnxActor(actor).eval()
     example = example_inputs(actor.obs_cfg, variant)
     axes = {n: {0: "batch"} for n in names}

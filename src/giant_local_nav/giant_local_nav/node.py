@@ -17,12 +17,18 @@ from __future__ import annotations
 import contextlib
 import math
 import sys
+import time
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist
+from giant_planner.params import node_defaults as planner_defaults
+from giant_sim.executor import spin
 from giant_sim.params import ConfigError, shared_params
+from giant_sim.throttle import Throttle
 from nav_msgs.msg import Odometry, Path
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -30,16 +36,20 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 
+from . import diagnostics
 from .controller import ERRORS, LocalNavigator, Status
+from .lockstep import InputSync
 from .models import ModelError, resolve_model
 from .observation import ObservationConfig
 from .onnx_policy import OnnxPolicy, expected_signature
 from .params import NODE_NAME, from_block, local_nav_params
+from .validation import check_frame, check_quaternion
 
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
-_THROTTLE_S = 5.0
 _STALE = (Status.STALE_SCAN, Status.STALE_ODOM, Status.STALE_NEIGHBOURS)
+_INPUT_OF_TOPIC = {"scan": "scan", "odom": "odom", "plan": "plan", "goal_pose": "goal",
+                   "tracked_clusters": "neighbours"}
 
 
 def yaw_of(q) -> float:
@@ -62,6 +72,9 @@ def cloud_to_neighbours(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"fields: missing {missing} (need float32 x, y, vx, vy)")
     if any(fields[k].datatype != PointField.FLOAT32 for k in ("x", "y", "vx", "vy")):
         raise ValueError("fields: x, y, vx, vy must be FLOAT32")
+    bad = [k for k in ("x", "y", "vx", "vy") if fields[k].offset + 4 > msg.point_step]
+    if bad:
+        raise ValueError(f"fields: offset of {bad} lies beyond point_step {msg.point_step}")
     if msg.point_step < 16 or len(msg.data) < n * msg.point_step:
         raise ValueError(f"data: {len(msg.data)} bytes for {n} points of point_step "
                          f"{msg.point_step}")
@@ -89,6 +102,12 @@ class LocalNavNode(Node):
             "neighbour_source": lp.neighbour_source, "stale_timeout_s": lp.stale_timeout_s,
             "batch_window_s": lp.batch_window_s, "onnx_threads": lp.onnx_threads,
             "goal_hysteresis_m": lp.goal_hysteresis_m,
+            "plan_goal_tolerance_m": lp.plan_goal_tolerance_m,
+            "max_plan_distance_m": lp.max_plan_distance_m,
+            "max_nan_fraction": lp.max_nan_fraction, "warn_throttle_s": lp.warn_throttle_s,
+            "sync_inputs": lp.sync_inputs, "sync_timeout_s": lp.sync_timeout_s,
+            "diagnostics_period_s": lp.diagnostics_period_s,
+            "frame_id": planner_defaults()["frame_id"],
             "observation.goal_distance_clip": lp.goal_distance_clip,
             "observation.max_neighbours": lp.max_neighbours,
             "robot.v_max": sp.robot.v_max, "robot.w_max": sp.robot.w_max,
@@ -123,14 +142,29 @@ class LocalNavNode(Node):
         self.nav = LocalNavigator(
             n, self.policy, cfg, lp.variant, goal_tolerance=p["episode.goal_tolerance"],
             stale_timeout_s=lp.stale_timeout_s, goal_hysteresis=lp.goal_hysteresis_m,
+            plan_goal_tolerance=lp.plan_goal_tolerance_m, max_nan_fraction=lp.max_nan_fraction,
+            max_plan_distance=lp.max_plan_distance_m,
             use_neighbours=lp.neighbour_source == "tracked_clusters")
+        self.frame_id = str(p["frame_id"])      # goals and plans must be in it (the planner's)
+        self.odom_frames = [""] * n             # tracked_clusters must be in the odometry's
+        self.throttle = Throttle(lp.warn_throttle_s)
         self.window = lp.batch_window_s
         self.stale_timeout = lp.stale_timeout_s
         self.pending: set[int] = set()
         self.moving = [False] * n
         self.last_status: list[Status | None] = [None] * n
+        # Lockstep: hold each scan until the odometry and clusters of its stamp are in.
+        self.sync = (InputSync(n, lp.sync_timeout_s, self.nav.use_neighbours)
+                     if lp.sync_inputs else None)
+        self.subs: list[dict] = [{} for _ in range(n)]
+        self.inputs_seen = [False] * n
         self.pubs = [self._connect(i, ns) for i, ns in enumerate(self.namespaces)]
-        self.create_timer(max(self.window, 0.01), self._on_timer)
+        self.diag_pub = self.create_publisher(DiagnosticArray, diagnostics.TOPIC, 10)
+        # Wall-clock timers: with use_sim_time a ROS-time timer stops when the simulator waits
+        # for this node's answers (lockstep), and the batch window and timeouts are wall times.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(max(self.window, 0.01), self._on_timer, clock=steady)
+        self.create_timer(lp.diagnostics_period_s, self._publish_diagnostics, clock=steady)
         self.get_logger().info(
             f"serving {n} robot(s) {[self._name(i) for i in range(n)]} with {lp.variant} "
             f"model {path} "
@@ -143,8 +177,8 @@ class LocalNavNode(Node):
             return f"/{ns}/{name}" if ns else name
 
         def sub(msg_type, name: str, handler, qos) -> None:
-            self.create_subscription(msg_type, topic(name),
-                                     lambda m: self._guard(handler, i, m, name), qos)
+            self.subs[i][name] = self.create_subscription(
+                msg_type, topic(name), lambda m: self._guard(handler, i, m, name), qos)
 
         sub(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
         sub(Odometry, "odom", self._on_odom, 10)
@@ -168,41 +202,88 @@ class LocalNavNode(Node):
     def _name(self, i: int) -> str:
         return self.namespaces[i] or self.get_namespace()
 
+    def _warn(self, key: str, text: str) -> None:
+        """A warning at most once per warn_throttle_s for each robot and topic."""
+        self.throttle.emit(key, text, self.get_logger().warning)
+
     def _guard(self, fn, i: int, msg, topic: str) -> None:
-        """Run a callback; a malformed message is a throttled warning and a stop, never a crash."""
+        """Run a callback; a malformed message is a throttled warning and a stop, never a crash.
+
+        The robot's previous input of that kind is forgotten, so it stands still until a
+        good message arrives rather than driving on data that the sender just replaced.
+        """
         try:
             fn(i, msg)
         except Exception as e:  # the node must survive any message
-            self.get_logger().warning(f"{self._name(i)}/{topic}: rejected message: {e}",
-                                      throttle_duration_sec=_THROTTLE_S)
-            if topic == "scan":
+            key = f"{self._name(i)}/{topic}"
+            self._warn(key, f"{key}: rejected message, robot stopped: {e}")
+            try:
+                self.nav.invalidate(i, _INPUT_OF_TOPIC[topic])
                 self._publish(i, 0.0, 0.0)
+            except Exception as e2:  # noqa: BLE001 - never escape a callback
+                self._warn(key, f"{key}: could not stop the robot: {e2}")
+        else:
+            self._after_input(i)
 
     # ---------------------------------------------------------------- callbacks
     def _on_scan(self, i: int, msg: LaserScan) -> None:
+        t = self._stamp(msg.header.stamp)
+        if self.sync is not None and not self.sync.is_new(i, t):
+            return          # lockstep re-send of a scan already answered or held
         self.nav.set_scan(i, np.asarray(msg.ranges, dtype=np.float32), msg.angle_min,
                           msg.angle_increment, msg.range_min, msg.range_max,
-                          self._stamp(msg.header.stamp))
+                          t, angle_max=msg.angle_max)
+        if self.sync is not None:
+            self.sync.hold(i, t, time.monotonic())   # answered by _after_input
+            return
         self.pending.add(i)
         if self.window <= 0.0 or len(self.pending) == self.nav.n:
             self._flush()
 
     def _on_odom(self, i: int, msg: Odometry) -> None:
+        if not msg.header.frame_id:
+            raise ValueError("header.frame_id is empty: odometry must name its frame")
         pose = msg.pose.pose
+        q = pose.orientation
+        check_quaternion("pose.pose.orientation", q.x, q.y, q.z, q.w)
         self.nav.set_odom(i, (pose.position.x, pose.position.y, yaw_of(pose.orientation)),
                           (msg.twist.twist.linear.x, msg.twist.twist.angular.z),
                           self._stamp(msg.header.stamp))
+        self.odom_frames[i] = msg.header.frame_id
 
     def _on_plan(self, i: int, msg: Path) -> None:
+        check_frame("header.frame_id", msg.header.frame_id, self.frame_id)
         self.nav.set_plan(i, np.array([(ps.pose.position.x, ps.pose.position.y)
                                        for ps in msg.poses], dtype=np.float64).reshape(-1, 2))
 
     def _on_goal(self, i: int, msg: PoseStamped) -> None:
+        check_frame("header.frame_id", msg.header.frame_id, self.frame_id)
         self.nav.set_goal(i, (msg.pose.position.x, msg.pose.position.y))
 
     def _on_clusters(self, i: int, msg: PointCloud2) -> None:
+        if self.odom_frames[i]:      # the tracker publishes in the frame of the odometry
+            check_frame("header.frame_id", msg.header.frame_id, self.odom_frames[i])
         pts, vel = cloud_to_neighbours(msg)
         self.nav.set_neighbours(i, pts, vel, self._stamp(msg.header.stamp))
+
+    def _after_input(self, i: int) -> None:
+        """After any accepted message: release held lockstep scans whose inputs are complete,
+        and announce at once a robot whose goal, plan and odometry have all arrived."""
+        if self.sync is not None and self.sync.waiting:
+            self.pending.update(self.sync.complete(self.nav.odom_time, self.nav.neighbours_time))
+            if self.pending and (self.window <= 0.0 or len(self.pending) == self.nav.n
+                                 or self.pending.issuperset(self.sync.waiting)):
+                try:
+                    self._flush()
+                except Exception as e:  # noqa: BLE001 - the timer retries; never crash
+                    self.get_logger().error(f"control cycle failed: {e}",
+                                            throttle_duration_sec=self.throttle.period_s)
+        if not self.inputs_seen[i]:
+            nav = self.nav
+            self.inputs_seen[i] = bool(not np.isnan(nav.goals[i, 0]) and nav.plans[i] is not None
+                                       and not np.isnan(nav.odom_time[i]))
+            if self.inputs_seen[i]:
+                self._publish_diagnostics()
 
     def _on_timer(self) -> None:
         if self.pending:
@@ -210,7 +291,16 @@ class LocalNavNode(Node):
                 self._flush()
             except Exception as e:  # step() already turns policy failures into stops
                 self.get_logger().error(f"control cycle failed: {e}",
-                                        throttle_duration_sec=_THROTTLE_S)
+                                        throttle_duration_sec=self.throttle.period_s)
+        if self.sync is not None:      # lockstep inputs that never came: stop, do not wait on
+            for i in self.sync.expired(time.monotonic()):
+                what = self.sync.missing(i, self.nav.odom_time, self.nav.neighbours_time)
+                self.sync.answer([i])
+                self._publish(i, 0.0, 0.0)
+                self._warn(f"{self._name(i)}/sync", f"{self._name(i)}: no {what or 'input'} "
+                           f"with the scan's stamp within sync_timeout_s = "
+                           f"{self.sync.timeout_s} s; robot stopped for this step")
+                self._report(i, Status.STALE_ODOM if what == "odom" else Status.STALE_NEIGHBOURS)
         age = self._now() - self.nav.scan_time    # scans stopped: do not keep the last command
         for i in np.flatnonzero(~(age <= self.stale_timeout)):
             if self.moving[i]:
@@ -221,6 +311,8 @@ class LocalNavNode(Node):
     def _flush(self) -> None:
         robots = sorted(self.pending)
         self.pending.clear()
+        if self.sync is not None:
+            self.sync.answer(robots)
         cmds, status = self.nav.step(robots, self._now())
         for i, (v, w), s in zip(robots, cmds, status, strict=True):
             self._publish(i, float(v), float(w))
@@ -239,15 +331,35 @@ class LocalNavNode(Node):
         if s in ERRORS:
             self.get_logger().error(f"{self._name(i)}: policy failed ({s.value}); stopping "
                                     f"(errors so far: {self.nav.errors})",
-                                    throttle_duration_sec=_THROTTLE_S)
+                                    throttle_duration_sec=self.throttle.period_s)
         elif s is not self.last_status[i]:
             if s in (Status.OK, Status.AT_GOAL):
                 self.get_logger().info(f"{self._name(i)}: {s.value}")
             else:
-                hint = (f": input older than {self.stale_timeout} s (publisher and this node "
-                        "must share a clock: use_sim_time)" if s in _STALE else "")
+                hint = (f": header.stamp older than {self.stale_timeout} s (publisher and this "
+                        "node must share a clock: use_sim_time)" if s in _STALE else "")
                 self.get_logger().warning(f"{self._name(i)}: stopped ({s.value}){hint}")
         self.last_status[i] = s
+
+    def _publish_diagnostics(self) -> None:
+        """Per-robot status and input readiness on /diagnostics (see ``diagnostics``)."""
+        if not self.context.ok():
+            return
+        nav, out = self.nav, []
+        for i in range(nav.n):
+            s = self.last_status[i]
+            level = (DiagnosticStatus.OK if s in (Status.OK, Status.AT_GOAL) else
+                     DiagnosticStatus.ERROR if s in ERRORS else DiagnosticStatus.WARN)
+            clusters = self.subs[i].get("tracked_clusters")
+            out.append(diagnostics.RobotDiagnostics(
+                robot=self._name(i).strip("/"), status=s.value if s else "", level=level,
+                goal=not np.isnan(nav.goals[i, 0]),
+                plan_points=None if nav.plans[i] is None else len(nav.plans[i]),
+                odom=not np.isnan(nav.odom_time[i]),
+                scan_publishers=self.subs[i]["scan"].get_publisher_count(),
+                clusters_publishers=None if clusters is None else clusters.get_publisher_count(),
+                cmd_vel_subscribers=self.pubs[i].get_subscription_count()))
+        self.diag_pub.publish(diagnostics.to_msg(out, self.get_clock().now().to_msg()))
 
     def stop_all(self) -> None:
         """Zero Twist to every robot (on shutdown: do not leave bases driving)."""
@@ -265,7 +377,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     try:
-        rclpy.spin(node)
+        spin(node)      # EventsExecutor: half the CPU per control cycle (giant_sim.executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

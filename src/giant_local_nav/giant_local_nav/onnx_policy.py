@@ -6,6 +6,10 @@ the file must exist and parse, its inputs must be exactly ``observation.input_na
 the variant with the documented shapes (fixed sizes equal, ``batch``/``neighbours`` free),
 its output ``action`` (batch, 2), and its ``metadata_props`` must match the configured
 observation (layout version, LiDAR beams / field of view / range / frames, horizon, ...).
+
+``cfg`` is the observation layout the model must match: an ``ObservationConfig`` for the
+GIANT variants, or a subclass with its own inputs (``baselines.drl_nav.DrlNavLayout``); the
+input names are those of ``cfg.input_shapes(variant)``, in order.
 """
 
 from __future__ import annotations
@@ -17,8 +21,7 @@ import numpy as np
 import onnxruntime as ort
 
 from .models import ModelError
-from .observation import OUTPUT_NAME, ObservationConfig, input_names
-from .params import check_variant
+from .observation import OUTPUT_NAME, ObservationConfig
 
 
 def _fmt(shape: tuple) -> str:
@@ -38,8 +41,8 @@ class OnnxPolicy:
                  threads: int = 1) -> None:
         self.path = Path(path)
         self.cfg = cfg
-        self.variant = check_variant(variant)
-        self.input_names = input_names(variant)
+        self.variant = variant
+        self.input_names = tuple(cfg.input_shapes(variant))   # checks the variant
         want = expected_signature(cfg, variant)
         if not self.path.is_file():
             raise ModelError(f"model file not found: {self.path} (a {variant!r} model must have "

@@ -38,6 +38,13 @@ class LocalNavParams:
     goal_hysteresis_m: float
     goal_distance_clip: float
     max_neighbours: int
+    plan_goal_tolerance_m: float
+    max_plan_distance_m: float
+    max_nan_fraction: float
+    warn_throttle_s: float
+    sync_inputs: bool
+    sync_timeout_s: float
+    diagnostics_period_s: float
 
     def __post_init__(self) -> None:
         check_variant(self.variant)
@@ -57,6 +64,20 @@ class LocalNavParams:
                               f"{self.goal_distance_clip}")
         if self.max_neighbours < 1:
             raise ConfigError(f"observation.max_neighbours must be >= 1, got {self.max_neighbours}")
+        if not self.plan_goal_tolerance_m > 0.0:
+            raise ConfigError("plan_goal_tolerance_m must be > 0, got "
+                              f"{self.plan_goal_tolerance_m}")
+        if not self.max_plan_distance_m > 0.0:
+            raise ConfigError(f"max_plan_distance_m must be > 0, got {self.max_plan_distance_m}")
+        if not 0.0 <= self.max_nan_fraction <= 1.0:
+            raise ConfigError(f"max_nan_fraction must be in [0, 1], got {self.max_nan_fraction}")
+        if not self.warn_throttle_s >= 0.0:
+            raise ConfigError(f"warn_throttle_s must be >= 0, got {self.warn_throttle_s}")
+        if not self.sync_timeout_s > 0.0:
+            raise ConfigError(f"sync_timeout_s must be > 0, got {self.sync_timeout_s}")
+        if not self.diagnostics_period_s > 0.0:
+            raise ConfigError(f"diagnostics_period_s must be > 0, got "
+                              f"{self.diagnostics_period_s}")
 
 
 def check_variant(variant: str) -> str:
@@ -64,6 +85,13 @@ def check_variant(variant: str) -> str:
     if variant not in VARIANTS:
         raise ConfigError(f"variant must be one of {VARIANTS}, got {variant!r}")
     return variant
+
+
+def boolean(value: Any) -> bool:
+    """A YAML/ROS boolean; anything else is an error (bool("false") would be True)."""
+    if isinstance(value, bool):
+        return value
+    raise TypeError(f"expected true or false, got {value!r}")
 
 
 def default_path() -> Path:
@@ -84,6 +112,9 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
         "stale_timeout_s": float, "batch_window_s": float, "onnx_threads": int,
         "goal_hysteresis_m": float,
         "observation.goal_distance_clip": float, "observation.max_neighbours": int,
+        "plan_goal_tolerance_m": float, "max_plan_distance_m": float,
+        "max_nan_fraction": float, "warn_throttle_s": float,
+        "sync_inputs": boolean, "sync_timeout_s": float, "diagnostics_period_s": float,
     }
     kwargs: dict[str, Any] = {}
     for name, typ in names.items():

@@ -22,11 +22,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
-from typing import Protocol, runtime_checkable
+from typing import Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from giant_sim.geometry import StaticGeometry
 from giant_sim.params import LidarParams, RobotParams, SharedParams, shared_params
+
+_P = TypeVar("_P", RobotParams, LidarParams)
 
 NEIGHBOUR_FIELDS = ("x", "y", "vx", "vy")
 """Columns of every ``StepInput.neighbours`` array (world frame, m and m/s): (x, y) is the
@@ -144,8 +146,13 @@ class Policy(Protocol):
 
     Optional attribute ``robot_overrides`` (dict of ``RobotParams`` fields): limits the
     method is evaluated with instead of robot.yaml's (the paper lets GA3C-CADRL turn at
-    5.23 rad/s). Whoever runs the policy builds the world and the context with
-    ``robot_params_for(policy, robot)``.
+    5.23 rad/s). Optional attribute ``lidar_overrides`` (dict of ``LidarParams`` fields): the
+    LiDAR the method's robots carry instead of robot.yaml's (DRL-Nav's own front 180-degree,
+    512-beam, 4 m scanner, as in its paper). Whoever runs the policy builds the world and the
+    context with ``params_for(policy, params)`` (or ``robot_params_for`` alone).
+    Optional attribute ``uses_neighbours`` (bool, default True): False tells a runner that
+    ``StepInput.neighbours`` is ignored, so it may skip computing them (the evaluation
+    harness then runs no trackers and passes empty lists).
     """
 
     name: str
@@ -155,16 +162,35 @@ class Policy(Protocol):
     def act(self, step: StepInput) -> np.ndarray: ...
 
 
+def _overridden(policy: object, attribute: str, params: _P) -> _P:
+    """``params`` (a dataclass) with the policy's ``attribute`` dict applied."""
+    overrides = dict(getattr(policy, attribute, None) or {})
+    known = {f.name for f in fields(params)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ValueError(f"{type(policy).__name__}.{attribute}: unknown fields {unknown}; "
+                         f"accepted: {sorted(known)}")
+    return replace(params, **overrides) if overrides else params
+
+
 def robot_params_for(policy: object, robot: RobotParams) -> RobotParams:
     """``robot`` with the policy's ``robot_overrides`` applied (unchanged if it has none);
     ValueError names an unknown field."""
-    overrides = dict(getattr(policy, "robot_overrides", None) or {})
-    known = {f.name for f in fields(RobotParams)}
-    unknown = sorted(set(overrides) - known)
-    if unknown:
-        raise ValueError(f"{type(policy).__name__}.robot_overrides: unknown fields {unknown}; "
-                         f"accepted: {sorted(known)}")
-    return replace(robot, **overrides) if overrides else robot
+    return _overridden(policy, "robot_overrides", robot)
+
+
+def lidar_params_for(policy: object, lidar: LidarParams) -> LidarParams:
+    """``lidar`` with the policy's ``lidar_overrides`` applied (unchanged if it has none);
+    ValueError names an unknown field."""
+    return _overridden(policy, "lidar_overrides", lidar)
+
+
+def params_for(policy: object, params: SharedParams | None = None) -> SharedParams:
+    """The shared parameters (robot.yaml's when None) with the policy's robot and LiDAR
+    overrides: what the world and the ``EpisodeContext`` of this policy are built with."""
+    p = params or shared_params()
+    return replace(p, robot=robot_params_for(policy, p.robot),
+                   lidar=lidar_params_for(policy, p.lidar))
 
 
 def usable_robots(step: StepInput) -> np.ndarray:

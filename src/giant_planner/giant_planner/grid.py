@@ -93,10 +93,20 @@ class OccupancyMap:
 
     @classmethod
     def from_flat(cls, data: Sequence[int] | np.ndarray, width: int, height: int,
-                  resolution: float, origin_x: float, origin_y: float) -> OccupancyMap:
-        """Build from the fields of a nav_msgs/OccupancyGrid (``data`` row-major)."""
+                  resolution: float, origin_x: float, origin_y: float,
+                  max_cells: int = 0) -> OccupancyMap:
+        """Build from the fields of a nav_msgs/OccupancyGrid (``data`` row-major).
+
+        ``max_cells`` > 0 refuses larger maps before any work is done: preparing one costs
+        about 1 s and 0.35 GB per 4 million cells, and a node busy for minutes with a map
+        nobody meant to send serves no robot meanwhile.
+        """
         spec = GridSpec(int(width), int(height), float(resolution), float(origin_x),
                         float(origin_y))
+        if max_cells > 0 and width * height > max_cells:
+            raise MapError(f"info.width x info.height = {width} x {height} = {width * height} "
+                           f"cells: more than grid.max_cells = {max_cells} (raise it if this "
+                           "machine has the memory and time for such a map)")
         flat = np.asarray(data)
         if flat.ndim != 1 or flat.size != width * height:
             raise MapError(f"data has {flat.size} cells, info.width * info.height = "

@@ -34,14 +34,13 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .errors import ConfigError, MapError, PlanningError
+from .errors import ConfigError, MapError, PlanErrorCode, PlanningError
 from .grid import OccupancyMap
 from .params import NODE_NAME, NodeSettings, PlannerParams, node_defaults
 from .planner import GlobalPlanner
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-WARN_PERIOD_S = 5.0
 FAIL_LOG_PERIOD_S = 10.0
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 
@@ -77,7 +76,7 @@ def yaw_of(q) -> float:
     return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
-def occupancy_from_msg(msg: OccupancyGrid) -> OccupancyMap:
+def occupancy_from_msg(msg: OccupancyGrid, max_cells: int = 0) -> OccupancyMap:
     """nav_msgs/OccupancyGrid -> core map; MapError names the offending field."""
     info = msg.info
     q = info.origin.orientation
@@ -88,7 +87,7 @@ def occupancy_from_msg(msg: OccupancyGrid) -> OccupancyMap:
                        "supported (identity quaternion)")
     data = np.frombuffer(msg.data, dtype=np.int8) if len(msg.data) else np.zeros(0, np.int8)
     return OccupancyMap.from_flat(data, info.width, info.height, info.resolution,
-                                  info.origin.position.x, info.origin.position.y)
+                                  info.origin.position.x, info.origin.position.y, max_cells)
 
 
 @dataclass
@@ -102,7 +101,7 @@ class Robot:
     position: tuple[float, float] | None = None
     plan: np.ndarray | None = None          # (N, 2) points of the published plan, None if none
     attempted: bool = False                 # planned (or failed) for the current goal
-    last_plan_time: float = -math.inf       # monotonic s of the last planning attempt
+    last_plan_time: float = -math.inf       # node-clock s of the last planning attempt
     last_fail: tuple[str, float] = field(default=("", -math.inf))
 
 
@@ -141,14 +140,19 @@ class PlannerNode(Node):
             f"{p.inflation_radius:.3f} m, spacing {p.path_spacing} m, unknown = {p.unknown}")
 
     # ----------------------------------------------------------------- helpers
+    def _clock_s(self) -> float:
+        """The node's clock (sim time with use_sim_time): replanning is paced in the robot's
+        time, so a lockstep simulation replans at the same steps however fast it runs."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
     @staticmethod
     def _topic(ns: str, name: str) -> str:
         return f"/{ns}/{name}" if ns else name
 
     def _warn(self, key: str, text: str) -> None:
-        """A warning at most once per WARN_PERIOD_S for each key (robot and field)."""
+        """A warning at most once per warn_throttle_s for each key (robot and field)."""
         now = time.monotonic()
-        if now - self._warned.get(key, -math.inf) >= WARN_PERIOD_S:
+        if now - self._warned.get(key, -math.inf) >= self.settings.warn_throttle_s:
             self._warned[key] = now
             self.get_logger().warning(text)
 
@@ -174,7 +178,10 @@ class PlannerNode(Node):
         if msg.header.frame_id != self.frame_id:
             raise MapError(f"header.frame_id = {msg.header.frame_id!r}: the map must be in "
                            f"frame_id {self.frame_id!r}")
-        occ = occupancy_from_msg(msg)
+        if msg.info.width == 0 and msg.info.height == 0 and len(msg.data) == 0:
+            self._clear_map()
+            return
+        occ = occupancy_from_msg(msg, self.settings.max_map_cells)
         t0 = time.perf_counter()
         if not self.planner.set_map(occ):
             return
@@ -186,13 +193,36 @@ class PlannerNode(Node):
             if r.goal is not None and r.position is not None:
                 self._plan(r)
 
+    def _clear_map(self) -> None:
+        """An empty map (0 x 0) withdraws the map: every robot's plan is void until a map
+        comes back, then every robot with a goal is replanned (``_handle_map``)."""
+        was = self.planner.has_map
+        self.planner.clear_map()
+        for r in self.robots.values():
+            if r.goal is not None:
+                r.plan, r.attempted = None, False
+                r.plan_pub.publish(self._path_msg([], r.goal.pose.orientation))
+        if was:
+            self.get_logger().warning("map withdrawn (0 x 0 OccupancyGrid): published empty "
+                                      "plans, robots stop until a map arrives")
+
+    def _withdraw_goal(self, r: Robot) -> None:
+        """The robot's goal message was unusable: no goal, an empty Path (stop)."""
+        if r.goal is not None or r.plan is not None:
+            r.plan_pub.publish(self._path_msg([], r.goal.pose.orientation if r.goal else None))
+        r.goal, r.plan, r.attempted = None, None, False
+
     def _on_goal(self, r: Robot, msg: PoseStamped) -> None:
-        if msg.header.frame_id != self.frame_id:
-            raise ValueError(f"goal_pose header.frame_id = {msg.header.frame_id!r}: goals must "
-                             f"be in frame_id {self.frame_id!r}")
         p = msg.pose.position
-        if not (math.isfinite(p.x) and math.isfinite(p.y)):
-            raise ValueError(f"goal_pose pose.position = ({p.x}, {p.y}): must be finite")
+        try:
+            if msg.header.frame_id != self.frame_id:
+                raise ValueError(f"goal_pose header.frame_id = {msg.header.frame_id!r}: goals "
+                                 f"must be in frame_id {self.frame_id!r}")
+            if not (math.isfinite(p.x) and math.isfinite(p.y)):
+                raise ValueError(f"goal_pose pose.position = ({p.x}, {p.y}): must be finite")
+        except ValueError:
+            self._withdraw_goal(r)
+            raise
         r.goal, r.attempted = msg, False
         if self.planner.has_map and r.position is not None:
             self._plan(r)
@@ -209,7 +239,10 @@ class PlannerNode(Node):
         r.position = (p.x, p.y)
         if r.goal is None or not self.planner.has_map:
             return
-        due = time.monotonic() - r.last_plan_time >= self.settings.replan_min_interval
+        since = self._clock_s() - r.last_plan_time
+        # A clock that went back (the simulator restarted) makes every robot due at once:
+        # otherwise no replan would come until the new clock passed the old one.
+        due = since >= self.settings.replan_min_interval or since < 0.0
         if not r.attempted:
             self._plan(r)
         elif r.plan is None and due:
@@ -221,10 +254,17 @@ class PlannerNode(Node):
     # ---------------------------------------------------------------- planning
     def _plan(self, r: Robot) -> None:
         assert r.goal is not None and r.position is not None
-        r.attempted, r.last_plan_time = True, time.monotonic()
+        r.attempted, r.last_plan_time = True, self._clock_s()
         g = r.goal.pose
         try:
-            plan = self.planner.plan(r.position, (g.position.x, g.position.y))
+            try:
+                plan = self.planner.plan(r.position, (g.position.x, g.position.y))
+            except (ArithmeticError, ValueError) as e:   # e.g. a pose 1e308 m away
+                start_bad = not all(abs(c) < 1e15 for c in r.position)
+                code = (PlanErrorCode.START_OUTSIDE_MAP if start_bad
+                        else PlanErrorCode.GOAL_OUTSIDE_MAP)
+                raise PlanningError(code, f"cannot place {'start' if start_bad else 'goal'} "
+                                          f"on the map ({e})") from e
         except PlanningError as e:
             r.plan = None
             r.plan_pub.publish(self._path_msg([], g.orientation))

@@ -197,6 +197,8 @@ class NodeSettings:
     num_robots: int
     replan_distance: float
     replan_min_interval: float
+    warn_throttle_s: float
+    max_map_cells: int
 
     ROS_NAMES = {
         "frame_id": "frame_id",
@@ -204,6 +206,8 @@ class NodeSettings:
         "num_robots": "num_robots",
         "replan_distance": "replan.distance",
         "replan_min_interval": "replan.min_interval",
+        "warn_throttle_s": "warn_throttle_s",
+        "max_map_cells": "grid.max_cells",
     }
 
     def __post_init__(self) -> None:
@@ -218,6 +222,11 @@ class NodeSettings:
                               "0 = never replan on deviation)")
         if self.replan_min_interval < 0:
             raise ConfigError(f"replan.min_interval = {self.replan_min_interval}: must be >= 0 s")
+        if not self.warn_throttle_s >= 0:
+            raise ConfigError(f"warn_throttle_s = {self.warn_throttle_s}: must be >= 0 s")
+        if self.max_map_cells < 0:
+            raise ConfigError(f"grid.max_cells = {self.max_map_cells}: must be >= 0 (0 = no "
+                              "limit)")
 
     @classmethod
     def from_ros(cls, values: dict[str, Any]) -> NodeSettings:

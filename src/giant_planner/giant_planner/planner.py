@@ -78,6 +78,10 @@ class GlobalPlanner:
         self._grid, self._map, self._map_key = grid, occupancy, key
         return True
 
+    def clear_map(self) -> None:
+        """Forget the map (it was withdrawn): ``plan`` fails until the next ``set_map``."""
+        self._map = self._grid = self._search = self._map_key = None
+
     def plan(self, start: tuple[float, float], goal: tuple[float, float]) -> Plan:
         """Plan from world point ``start`` to ``goal``; raises :class:`PlanningError`."""
         t0 = time.perf_counter()

@@ -6,6 +6,7 @@ middle never leaves a truncated JSON file that a later run would trust.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import tempfile
@@ -35,3 +36,12 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
 
 def write_json(path: str | Path, obj: Any) -> Path:
     return write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+
+
+def write_figure(path: str | Path, fig: Any, **savefig_kw: Any) -> Path:
+    """A matplotlib figure, rendered in memory (format from the suffix) then written
+    atomically: ``fig.savefig(path)`` itself writes the file in pieces."""
+    p = Path(path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format=p.suffix.lstrip(".") or "png", **savefig_kw)
+    return write_bytes(p, buf.getvalue())

@@ -7,10 +7,12 @@ Follows the map_server conventions: p = (255 - value) / 255 (or value / 255 with
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from .atomic import write_bytes, write_text
 from .occupancy import FREE, OCCUPIED, UNKNOWN, GridMap
 from .params import ConfigError, load_yaml
 
@@ -82,8 +84,10 @@ def save_map(gm: GridMap, yaml_path: str | Path) -> None:
     pix[gm.data == FREE] = 254
     pix[gm.data == OCCUPIED] = 0
     image = path.with_suffix(".pgm")
-    Image.fromarray(pix[::-1]).save(image)
-    path.write_text(
+    buf = io.BytesIO()
+    Image.fromarray(pix[::-1]).save(buf, format="PPM")     # PIL writes greyscale as PGM
+    write_bytes(image, buf.getvalue())
+    write_text(path,
         f"image: {image.name}\nmode: trinary\nresolution: {gm.resolution}\n"
         f"origin: [{gm.origin[0]}, {gm.origin[1]}, 0.0]\nnegate: 0\n"
         "occupied_thresh: 0.65\nfree_thresh: 0.196\n")

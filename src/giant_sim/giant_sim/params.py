@@ -173,6 +173,10 @@ class SimParams:
     publish_ground_truth: bool = True
     exit_when_done: bool = False
     warn_throttle_s: float = 2.0
+    start_paused: bool = False
+    hold_when_done: bool = False
+    max_time_s: float = 0.0
+    scan_drop_fraction: float = 0.0
 
     CLOCK_MODES = ("realtime", "lockstep")
     NO_RETURN = ("inf", "max")
@@ -188,6 +192,12 @@ class SimParams:
             raise ConfigError(f"substeps must be >= 1, got {self.substeps}")
         if self.real_time_factor <= 0:
             raise ConfigError(f"real_time_factor must be > 0, got {self.real_time_factor}")
+        if not 0.0 <= self.scan_drop_fraction < 1.0:
+            raise ConfigError(f"scan_drop_fraction must be in [0, 1), got "
+                              f"{self.scan_drop_fraction}")
+        if self.max_time_s < 0:
+            raise ConfigError(f"max_time_s must be >= 0 (0: episode.max_time_s of robot.yaml), "
+                              f"got {self.max_time_s}")
 
 
 @lru_cache(maxsize=8)

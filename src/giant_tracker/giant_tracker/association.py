@@ -34,7 +34,13 @@ def associate(d2: np.ndarray, dist: np.ndarray, gate_chi2: float, gate_max_m: fl
     rows, cols = linear_sum_assignment(cost)
     keep = ok[rows, cols]
     rows, cols = rows[keep], cols[keep]
-    pairs = np.stack([rows, cols], axis=1).astype(np.int64)
-    un_t = np.setdiff1d(np.arange(t), rows)
-    un_m = np.setdiff1d(np.arange(m), cols)
-    return pairs, un_t, un_m
+    pairs = np.column_stack([rows, cols]).astype(np.int64)
+    return pairs, _others(t, rows), _others(m, cols)
+
+
+def _others(n: int, taken: np.ndarray) -> np.ndarray:
+    """Sorted indices in 0..n-1 not in ``taken`` (setdiff1d's result, without its sorting
+    cost: this runs for every scan of every robot)."""
+    free = np.ones(n, dtype=bool)
+    free[taken] = False
+    return np.flatnonzero(free)

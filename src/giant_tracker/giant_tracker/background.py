@@ -19,6 +19,8 @@ import math
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
+from .vec import norm
+
 
 class MapBackground:
     """A static occupancy grid (ROS OccupancyGrid layout: row 0 at ``origin[1]``).
@@ -60,11 +62,13 @@ class MapBackground:
         m = len(xy)
         if self.empty or m == 0:
             return np.full(m, np.inf), np.full((m, 2), np.nan)
-        ij = np.floor((xy - self.origin) / self.resolution).astype(np.int64)
         h, w = self.shape
+        # Clipped before the cast: a point 1e30 m away (garbage odometry) is just "outside".
+        ij = np.clip(np.floor((xy - self.origin) / self.resolution), -1.0,
+                     float(max(h, w))).astype(np.int64)
         corr = self._corr[np.clip(ij[:, 1], 0, h - 1), np.clip(ij[:, 0], 0, w - 1)]
         # Distance to the cell's surface rather than its centre: cells have a size.
-        dist = np.maximum(np.linalg.norm(xy - corr, axis=1) - 0.5 * self.resolution, 0.0)
+        dist = np.maximum(norm(xy - corr, axis=1) - 0.5 * self.resolution, 0.0)
         return dist, corr
 
 
@@ -197,7 +201,7 @@ class AccumulatedBackground:
             -self.decay * (t - self.stamp[ijc[..., 0], ijc[..., 1]]))
         static = ok & (h >= self.min_hits)
         centres = self.origin + (ij + 0.5) * self.resolution
-        d = np.where(static, np.linalg.norm(xy[:, None, :] - centres, axis=2), np.inf)
+        d = np.where(static, norm(xy[:, None, :] - centres, axis=2), np.inf)
         k = np.argmin(d, axis=1)
         rows = np.arange(m)
         best = d[rows, k]

@@ -13,15 +13,17 @@ One process serves the robots named by ``robot_namespaces`` (or ``robot_0`` ..
 relative topics. Every tunable is a ROS parameter declared with its default from
 ``config/tracker.yaml`` (the node's --params-file) and ``config/robot.yaml``.
 
-Malformed messages never stop the node: they are dropped with a throttled warning naming
-the field. A scan without odometry close enough in time is not processed and nothing is
-published for it -- a consumer then sees stale data and stops, rather than being told
-"no neighbours" that nobody checked.
+Malformed messages never stop the node: they are dropped with a warning naming the field,
+throttled per robot and topic (``node.warn_throttle_s``). An empty (0 x 0) map withdraws
+the map: the trackers fall back to accumulating static returns. A scan without odometry
+close enough in time is not processed and nothing is published for it -- a consumer then
+sees stale data and stops, rather than being told "no neighbours" that nobody checked.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -156,6 +158,8 @@ class RobotIO:
     default_frame: str
     odom: deque = field(default_factory=lambda: deque(maxlen=ODOM_BUFFER))
     pending: LaserScan | None = None   # a scan newer than every odometry received so far
+    last_stamp: float | None = None    # stamp of the last processed scan ...
+    last_cloud: PointCloud2 | None = None  # ... and the cloud published for it
 
 
 class TrackerNode(Node):
@@ -166,6 +170,7 @@ class TrackerNode(Node):
         self.params = self._declare_params()
         p = self.params
         self.robots: list[RobotIO] = []
+        self._warned: dict[str, float] = {}
         for ns in self._namespaces():
             prefix = f"/{ns}/" if ns else ""
             frame_ns = ns or self.get_namespace().strip("/")
@@ -211,24 +216,34 @@ class TrackerNode(Node):
             names = [f"robot_{i}" for i in range(n)]
         return names or [""]
 
-    def _warn(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=self.params.node.warn_throttle_s)
+    def _warn(self, text: str, key: str = "") -> None:
+        """A warning at most once per node.warn_throttle_s for each key (robot and topic)."""
+        now = time.monotonic()
+        if now - self._warned.get(key, -math.inf) >= self.params.node.warn_throttle_s:
+            self._warned[key] = now
+            self.get_logger().warning(text)
 
     # -- callbacks -----------------------------------------------------------------------
     def _on_odom(self, io: RobotIO, msg: Odometry) -> None:
         try:
             pos, q = msg.pose.pose.position, msg.pose.pose.orientation
+            quat = np.array([q.x, q.y, q.z, q.w])
+            if not np.all(np.isfinite(quat)) or float(quat @ quat) < 1e-6:
+                self._warn(f"[{io.ns}] odom: pose.pose.orientation {quat.tolist()} is not a "
+                           "rotation; message dropped", f"{io.ns}/odom")
+                return
             pose = np.array([pos.x, pos.y, yaw_of(q)])
             twist = np.array([msg.twist.twist.linear.x, msg.twist.twist.angular.z])
             if not np.all(np.isfinite(pose)):
-                self._warn(f"[{io.ns}] odom: pose.pose has non-finite values; message dropped")
+                self._warn(f"[{io.ns}] odom: pose.pose has non-finite values; message dropped",
+                           f"{io.ns}/odom")
                 return
             if not np.all(np.isfinite(twist)):
                 twist = None
             io.odom.append(OdomSample(stamp_seconds(msg.header.stamp), pose, twist,
                                       msg.header.frame_id or io.default_frame))
         except Exception as e:  # a malformed message must never stop the node
-            self._warn(f"[{io.ns}] odom: dropped ({type(e).__name__}: {e})")
+            self._warn(f"[{io.ns}] odom: dropped ({type(e).__name__}: {e})", f"{io.ns}/odom")
             return
         if io.pending is not None and io.odom[-1].t >= stamp_seconds(io.pending.header.stamp) \
                 - STAMP_EPS:
@@ -240,6 +255,15 @@ class TrackerNode(Node):
         or driver may publish the scan first); a held scan is processed with extrapolated
         odometry if the next scan comes first."""
         t = stamp_seconds(msg.header.stamp)
+        if io.last_stamp is not None and abs(t - io.last_stamp) <= STAMP_EPS:
+            # A re-sent scan (lockstep simulator waiting for a late answer): processing it
+            # twice would count one measurement as two; answer with the same cloud instead.
+            if io.last_cloud is not None:
+                io.cloud_pub.publish(io.last_cloud)
+            return
+        if io.pending is not None and abs(t - stamp_seconds(io.pending.header.stamp)) \
+                <= STAMP_EPS:
+            return   # the same scan again, still waiting for its odometry
         if io.odom and io.odom[-1].t >= t - STAMP_EPS:
             self._guarded(io, msg)
             return
@@ -252,30 +276,34 @@ class TrackerNode(Node):
         try:
             self._process_scan(io, msg)
         except ScanError as e:
-            self._warn(f"[{io.ns}] scan rejected: {e}")
+            self._warn(f"[{io.ns}] scan rejected: {e}", f"{io.ns}/scan")
         except Exception as e:  # a malformed message must never stop the node
-            self._warn(f"[{io.ns}] scan dropped ({type(e).__name__}: {e})")
+            self._warn(f"[{io.ns}] scan dropped ({type(e).__name__}: {e})", f"{io.ns}/scan")
 
     def _process_scan(self, io: RobotIO, msg: LaserScan) -> None:
         t = stamp_seconds(msg.header.stamp)
         if not io.odom:
-            self._warn(f"[{io.ns}] scan at t={t:.2f}: no odometry received yet; not processed")
+            self._warn(f"[{io.ns}] scan at t={t:.2f}: no odometry received yet; not processed",
+                       f"{io.ns}/scan")
             return
         best = min(io.odom, key=lambda o: abs(o.t - t))
         if abs(best.t - t) > self.params.node.odom_max_age_s:
             self._warn(f"[{io.ns}] scan at t={t:.2f}: nearest odometry is {best.t - t:+.2f} s "
                        f"away (node.odom_max_age_s = {self.params.node.odom_max_age_s}); "
-                       "not processed")
+                       "not processed", f"{io.ns}/scan")
             return
         ranges = np.frombuffer(msg.ranges, dtype=np.float32).astype(float) \
             if isinstance(msg.ranges, memoryview | bytes) else np.asarray(msg.ranges, float)
+        if ranges.size == 0:    # no beams is a broken driver, not "nothing around"
+            raise ScanError("ranges: empty; a scan needs at least one beam")
         scan = make_scan(ranges, msg.angle_min, msg.angle_increment, msg.range_min,
                          msg.range_max, msg.angle_max)
         result = io.tracker.step(t, scan, odom_at(best, t), best.twist)
         if result.reset:
             self.get_logger().info(f"[{io.ns}] tracks cleared: {result.reset}")
         header = Header(stamp=msg.header.stamp, frame_id=best.frame)
-        io.cloud_pub.publish(cloud_message(header, result))
+        io.last_stamp, io.last_cloud = t, cloud_message(header, result)
+        io.cloud_pub.publish(io.last_cloud)
         io.marker_pub.publish(marker_message(header, result, self.params.sensor.robot_radius,
                                              self.params.node.marker_height_m))
 
@@ -283,14 +311,25 @@ class TrackerNode(Node):
         try:
             info = msg.info
             w, h = int(info.width), int(info.height)
+            if w == 0 and h == 0 and len(msg.data) == 0:
+                for io in self.robots:
+                    io.tracker.clear_map()
+                self.get_logger().info("map withdrawn (0 x 0): accumulating static returns")
+                return
+            limit = self.params.node.max_map_cells
+            if limit and w * h > limit:
+                self._warn(f"map: info.width x info.height = {w} x {h} cells exceeds "
+                           f"node.max_map_cells = {limit}; ignored", "map")
+                return
             data = np.asarray(msg.data, dtype=np.int8)
             if w <= 0 or h <= 0 or data.size != w * h:
-                self._warn(f"map: data has {data.size} cells, info says {w} x {h}; ignored")
+                self._warn(f"map: data has {data.size} cells, info says {w} x {h}; ignored",
+                           "map")
                 return
             yaw = yaw_of(info.origin.orientation)
             if abs(yaw) > 1e-3:
                 self._warn(f"map: info.origin is rotated by {yaw:.3f} rad; only axis-aligned "
-                           "maps are supported; ignored")
+                           "maps are supported; ignored", "map")
                 return
             origin = (info.origin.position.x, info.origin.position.y)
             shared = MapBackground(data.reshape(h, w), float(info.resolution), origin,
@@ -299,7 +338,7 @@ class TrackerNode(Node):
                 io.tracker.set_map(shared)
             self.get_logger().info(f"map {w} x {h} at {info.resolution} m/cell received")
         except Exception as e:  # a malformed message must never stop the node
-            self._warn(f"map: ignored ({type(e).__name__}: {e})")
+            self._warn(f"map: ignored ({type(e).__name__}: {e})", "map")
 
 
 def main(args: list[str] | None = None) -> None:

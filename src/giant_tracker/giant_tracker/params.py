@@ -66,9 +66,11 @@ class NodeParams:
     odom_max_age_s: float
     warn_throttle_s: float
     marker_height_m: float
+    max_map_cells: int
 
     def __post_init__(self) -> None:
         _positive("node.odom_max_age_s", self.odom_max_age_s)
+        _non_negative("node.max_map_cells", self.max_map_cells)
         _non_negative("node.warn_throttle_s", self.warn_throttle_s)
         _positive("node.marker_height_m", self.marker_height_m)
 

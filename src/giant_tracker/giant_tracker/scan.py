@@ -122,6 +122,6 @@ def scan_to_world(scan: Scan, pose: np.ndarray, max_range_m: float = 0.0,
     beam = np.flatnonzero(keep)
     rng = scan.ranges[beam]
     ang = pose[2] + scan.angle_min + scan.angle_increment * beam
-    d = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    d = np.column_stack([np.cos(ang), np.sin(ang)])  # = np.stack(axis=1), faster
     origin = np.asarray(pose[:2], dtype=float)
     return ScanPoints(origin + rng[:, None] * d, beam, rng, d, origin)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .scan import ScanPoints
+from .vec import norm
 
 
 def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
@@ -33,7 +34,7 @@ def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
     order = np.arange(m)
     if m == 0:
         return pts, np.zeros(0, dtype=np.int64), order
-    step = np.linalg.norm(np.diff(pts.xy, axis=0), axis=1)
+    step = norm(np.diff(pts.xy, axis=0), axis=1)
     limit = gap_m + gap_range_frac * np.minimum(pts.rng[:-1], pts.rng[1:])
     # A beam without a return between two returns means the beam passed between them.
     brk = (step > limit) | (np.diff(pts.beam) > 1)
@@ -113,7 +114,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     centroid = np.add.reduceat(pts.xy, starts, axis=0) / count[:, None]
     lo_xy = np.minimum.reduceat(pts.xy, starts, axis=0)
     hi_xy = np.maximum.reduceat(pts.xy, starts, axis=0)
-    extent = np.linalg.norm(hi_xy - lo_xy, axis=1)
+    extent = norm(hi_xy - lo_xy, axis=1)
     label = np.repeat(np.arange(len(starts)), count)
     rmin = np.minimum.reduceat(pts.rng, starts)
     first = np.flatnonzero(pts.rng == rmin[label])
@@ -121,7 +122,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     closest = pts.xy[first[pick]]
 
     rel = centroid - pts.origin
-    cdist = np.maximum(np.linalg.norm(rel, axis=1), 1e-9)
+    cdist = np.maximum(norm(rel, axis=1), 1e-9)
     centre = centroid
     is_disc = np.zeros(len(starts), dtype=bool)
     misfit = np.zeros(len(starts))
@@ -156,17 +157,17 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         lateral = pts.rng * np.sin(ang)
         depth = pts.rng * np.cos(ang) + np.sqrt(np.maximum(r * r - lateral * lateral, 0.0))
         dc = np.add.reduceat(depth, starts) / count
-        disc = pts.origin + dc[:, None] * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+        disc = pts.origin + dc[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
         # Wider clusters are not one disc (two robots side by side, a box): keep the centroid.
         is_disc = extent <= 3.0 * r
         centre = np.where(is_disc[:, None], disc, centroid)
         bearing_std = np.where(is_disc, np.maximum(width, 0.1 * increment) / math.sqrt(12.0),
                                bearing_std)
-        resid = np.linalg.norm(pts.xy - disc[label], axis=1) - r
+        resid = norm(pts.xy - disc[label], axis=1) - r
         sig2 = (sigma_frac * pts.rng) ** 2 + 0.03 ** 2
         misfit = np.add.reduceat(resid * resid / sig2, starts) / count
     crel = centre - pts.origin
-    crng = np.linalg.norm(crel, axis=1)
+    crng = norm(crel, axis=1)
     bearing = crel / np.maximum(crng, 1e-9)[:, None]
     return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing, bearing_std,
                     is_disc, misfit)
@@ -188,10 +189,10 @@ def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, rad
     if len(centres) < 2 or m < 2:
         return starts
     ends = np.append(starts[1:], m) - 1
-    wide = np.linalg.norm(xy[ends] - xy[starts], axis=1) > min_width
+    wide = norm(xy[ends] - xy[starts], axis=1) > min_width
     if not wide.any():
         return starts
-    d = np.abs(np.linalg.norm(xy[:, None, :] - centres[None], axis=2) - radius)
+    d = np.abs(norm(xy[:, None, :] - centres[None], axis=2) - radius)
     owner = np.where(d.min(axis=1) < reach, np.argmin(d, axis=1), -1)
     if m >= 3:  # a lone return between two of one owner belongs to that owner
         lone = (owner[1:-1] != owner[:-2]) & (owner[:-2] == owner[2:])

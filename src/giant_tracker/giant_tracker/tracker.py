@@ -40,6 +40,7 @@ from .ego import EgoFilter, wrap
 from .params import TrackerParams, load_params
 from .scan import Scan, ScanPoints, scan_to_world
 from .segmentation import Clusters, cluster_features, segment, split_by_tracks
+from .vec import norm
 
 
 @dataclass
@@ -179,9 +180,10 @@ class Tracker:
         # Predict first: without a map, returns near a confirmed track stay dynamic.
         nx = kalman.NX
         if self.tracks:
-            Xm = np.stack([tr.xm for tr in self.tracks])
-            Pm = np.stack([tr.Pm for tr in self.tracks])
-            mu = np.stack([tr.mu for tr in self.tracks])
+            # np.array of a list of equal-shape arrays = np.stack, several times faster
+            Xm = np.array([tr.xm for tr in self.tracks])
+            Pm = np.array([tr.Pm for tr in self.tracks])
+            mu = np.array([tr.mu for tr in self.tracks])
             if dt > 0.0:
                 Xm, Pm, mu = imm.predict(Xm, Pm, mu, dt, self._imm_model(dt))
         else:
@@ -195,7 +197,7 @@ class Tracker:
         if self.map is None and len(self.tracks) and static.any():
             conf = np.array([tr.confirmed for tr in self.tracks])
             if conf.any():
-                near = np.linalg.norm(pts.xy[:, None, :] - X[None, conf, :2], axis=2)
+                near = norm(pts.xy[:, None, :] - X[None, conf, :2], axis=2)
                 static &= ~np.any(near < self.p.sensor.robot_radius + 0.1, axis=1)
 
         est = np.array([tr.hits >= 2 for tr in self.tracks], dtype=bool)
@@ -276,7 +278,7 @@ class Tracker:
         s_along = (self.p.sensor.lidar_sigma_frac * cl.rng) ** 2 / cl.count + floor2
         s_across = (cl.rng * cl.bearing_std) ** 2 + floor2 + Pego[2, 2] * cl.rng ** 2
         u = cl.bearing
-        v = np.stack([-u[:, 1], u[:, 0]], axis=1)
+        v = np.column_stack([-u[:, 1], u[:, 0]])
         R = (s_along[:, None, None] * u[:, :, None] * u[:, None, :]
              + s_across[:, None, None] * v[:, :, None] * v[:, None, :])
         return cl.centre.copy(), R + Pego[None, :2, :2]
@@ -321,7 +323,7 @@ class Tracker:
             ret = np.isfinite(r) & (r >= scan.range_min) & (r < far) & (r > 0.0)
             none = np.isposinf(r) | (np.isfinite(r) & (r >= far))
         ang = ego[2] + scan.angles
-        dirs = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        dirs = np.column_stack([np.cos(ang), np.sin(ang)])
         rr = np.where(ret, r, far)
         xy = ego[:2] + rr[:, None] * dirs
         # Surface tangent from the neighbouring returns (head-on where there are none).
@@ -330,7 +332,7 @@ class Tracker:
         if not scan.full_circle and len(r):
             ok_n[-1] = ok_p[0] = False
         tangent = np.where(ok_n[:, None], nxt, xy) - np.where(ok_p[:, None], prv, xy)
-        tl = np.linalg.norm(tangent, axis=1)
+        tl = norm(tangent, axis=1)
         cross = np.abs(dirs[:, 0] * tangent[:, 1] - dirs[:, 1] * tangent[:, 0])
         sin_inc = np.where(tl > 1e-9, cross / np.maximum(tl, 1e-9), 1.0)
         perp = b.free_margin_m + 3.0 * self.p.sensor.lidar_sigma_frac * rr
@@ -348,7 +350,7 @@ class Tracker:
         matched = np.full(len(z), -1, dtype=np.int64)
         if len(self.tracks) and len(z):
             d2 = kalman.mahalanobis2(X, P, z, R)
-            dist = np.linalg.norm(X[:, None, :2] - z[None], axis=2)
+            dist = norm(X[:, None, :2] - z[None], axis=2)
             a = self.p.association
             pairs, _, _ = associate(d2, dist, a.gate_chi2, a.gate_max_m)
             if len(pairs):
@@ -356,17 +358,22 @@ class Tracker:
                 Xm[ti], Pm[ti], mu[ti] = imm.update(Xm[ti], Pm[ti], mu[ti], z[mi], R[mi])
                 X[ti], P[ti] = imm.combine(Xm[ti], Pm[ti], mu[ti])
                 matched[mi] = ti
-                for k, m in zip(ti.tolist(), mi.tolist(), strict=True):
+                offset = cl.closest[mi] - z[mi]
+                is_disc, seen_free = cl.is_disc[mi].tolist(), free[mi].tolist()
+                misfit = cl.disc_misfit[mi].tolist()
+                for j, k in enumerate(ti.tolist()):
                     tr = self.tracks[k]
                     tr.hits += 1
                     tr.last_t = t
-                    tr.closest_offset = cl.closest[m] - z[m]
-                    tr.is_disc = bool(cl.is_disc[m])
-                    tr.free_hits += int(free[m])
-                    tr.misfit_sum += float(cl.disc_misfit[m])
+                    tr.closest_offset = offset[j]
+                    tr.is_disc = bool(is_disc[j])
+                    tr.free_hits += int(seen_free[j])
+                    tr.misfit_sum += float(misfit[j])
         for k, tr in enumerate(self.tracks):
             tr.xm, tr.Pm, tr.mu, tr.x, tr.P = Xm[k], Pm[k], mu[k], X[k], P[k]
-            tr.max_disp = max(tr.max_disp, float(np.linalg.norm(X[k, :2] - tr.first_pos)))
+            d = X[k, :2] - tr.first_pos
+            # = np.linalg.norm(d) (which is sqrt(d.dot(d)) for a vector), minus its overhead
+            tr.max_disp = max(tr.max_disp, math.sqrt(d.dot(d)))
             if not tr.confirmed and tr.hits >= self.p.lifecycle.confirm_hits and (
                     tr.last_t == t) and self._moved_enough(tr):
                 tr.confirmed = True
@@ -416,8 +423,8 @@ class Tracker:
             lc.confirmed_timeout_s if tr.confirmed else lc.tentative_timeout_s)]
         if len(self.tracks) < 2:
             return
-        xy = np.stack([tr.x[:2] for tr in self.tracks])
-        d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+        xy = np.array([tr.x[:2] for tr in self.tracks])
+        d = norm(xy[:, None] - xy[None], axis=2)
         close = np.argwhere(np.triu(d < lc.merge_distance_m, k=1))
         if len(close) == 0:
             return
@@ -450,27 +457,41 @@ class Tracker:
         self.accum.add(np.concatenate(add), t)
 
     def _outputs(self, ego: np.ndarray, t: float) -> list[TrackOutput]:
-        out = []
+        """The published tracks; the arithmetic is done for all of them at once (the same
+        element-wise operations as one track at a time, so the same numbers)."""
+        lc = self.p.lifecycle
+        live = [tr for tr in self.tracks
+                if tr.confirmed and not t - tr.last_t > lc.output_max_coast_s]
+        if not live:
+            return []
         c, s = math.cos(ego[2]), math.sin(ego[2])
-        for tr in self.tracks:
-            if not tr.confirmed or t - tr.last_t > self.p.lifecycle.output_max_coast_s:
-                continue
-            centre = tr.x[:2].copy()
-            if tr.is_disc:  # the disc's point nearest the robot, from the filtered centre
-                u = centre - ego[:2]
-                point = centre - self.p.sensor.robot_radius * u / max(np.hypot(*u), 1e-9)
-            else:           # the cluster's nearest return, moved with the track
-                point = centre + tr.closest_offset
-            rel = point - ego[:2]
-            vel = tr.x[2:4].copy()
+        x = np.array([tr.x for tr in live])
+        centre = x[:, :2].copy()
+        disc = np.array([tr.is_disc for tr in live])
+        point = centre + np.array([tr.closest_offset for tr in live])  # the nearest return ...
+        if disc.any():  # ... or the disc's point nearest the robot, from the filtered centre
+            u = centre[disc] - ego[:2]
+            h = np.hypot(u[:, 0], u[:, 1])
+            point[disc] = centre[disc] - self.p.sensor.robot_radius * u / np.maximum(
+                h, 1e-9)[:, None]
+        rel = point - ego[:2]
+        vel = x[:, 2:4].copy()
+        vel_robot = np.stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1]],
+                             axis=1)
+        rng = np.hypot(rel[:, 0], rel[:, 1]).tolist()
+        P = np.array([tr.P for tr in live])
+        pos_var = (0.5 * (P[:, 0, 0] + P[:, 1, 1])).tolist()
+        vel_var = (0.5 * (P[:, 2, 2] + P[:, 3, 3])).tolist()
+        omega = x[:, 4].tolist()
+        out = []
+        for k, tr in enumerate(live):
             out.append(TrackOutput(
-                id=tr.id, point=point, centre=centre, velocity=vel, omega=float(tr.x[4]),
-                velocity_robot=np.array([c * vel[0] + s * vel[1], -s * vel[0] + c * vel[1]]),
-                range_m=float(np.hypot(*rel)),
-                bearing_rad=wrap(math.atan2(rel[1], rel[0]) - ego[2]),
+                id=tr.id, point=point[k], centre=centre[k], velocity=vel[k], omega=omega[k],
+                velocity_robot=vel_robot[k], range_m=rng[k],
+                bearing_rad=wrap(math.atan2(rel[k, 1], rel[k, 0]) - ego[2]),
                 age_s=t - tr.born_t,
-                pos_std=math.sqrt(max(0.5 * (tr.P[0, 0] + tr.P[1, 1]), 0.0)),
-                vel_std=math.sqrt(max(0.5 * (tr.P[2, 2] + tr.P[3, 3]), 0.0)),
+                pos_std=math.sqrt(max(pos_var[k], 0.0)),
+                vel_std=math.sqrt(max(vel_var[k], 0.0)),
                 coasting=tr.last_t != t))
         return out
 

@@ -1,5 +1,7 @@
 """Baselines of the paper's table, each a ``policy_api.Policy`` driven by the running target on
-the robot's own A* path: NH-ORCA (``nh_orca``) and GA3C-CADRL (``ga3c_cadrl``).
+the robot's own A* path: NH-ORCA (``nh_orca``), GA3C-CADRL (``ga3c_cadrl``) and DRL-Nav
+(``drl_nav``: a model trained by ``giant_train --variant drl_nav``, so it is built with its
+model file by ``evaluation.methods.make_policy("drl-nav", model)`` rather than here).
 
 ``make_baseline(name)`` builds one from ``config/baselines.yaml``. The policies are imported
 lazily so that using one does not need the other's dependencies (pyrvo for NH-ORCA).

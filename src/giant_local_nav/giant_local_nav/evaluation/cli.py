@@ -12,98 +12,29 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from giant_sim.atomic import write_json
-from giant_sim.params import ConfigError
+from giant_sim.params import ConfigError, shared_params
 from giant_sim.render import render_gif
 from giant_sim.scenarios import scenario_names
 
 from .harness import NEIGHBOUR_SOURCES, NOISE_MODES, EpisodeSpec, run_episode
 from .methods import DEFAULT_NEIGHBOURS, METHODS, make_policy
-from .metrics import aggregate
-from .table import bar_charts, grid_cells, load_cell, paper, save_cell, write_table
+from .runner import run_cell, run_table
+from .table import TABLE_METHODS
 
 
-def _episode(args: tuple) -> dict:
-    method, model, spec = args
-    res = run_episode(make_policy(method, model), spec)
-    return {"summary": res.summary, "records": [r.to_dict() for r in res.records],
-            "seed": spec.seed, "wall_s": res.wall_s, "method": res.method}
-
-
-def run_cell(method: str, model: str | None, scenario: str, agents: int | None,
-             episodes: int, seed: int, neighbours: str, noise: str, workers: int,
-             progress: bool = True, label: str = "") -> dict:
-    """Run ``episodes`` episodes; returns the aggregate row plus per-episode records."""
-    from tqdm import tqdm
-
-    from .metrics import RobotRecord
-
-    make_policy(method, model)  # fail fast (unknown method, missing model) before forking
-    jobs = [(method, model, EpisodeSpec(scenario, agents, seed + k, neighbours, noise))
-            for k in range(episodes)]
-    results: list[dict] = []
-    bar = tqdm(total=episodes, desc=label or f"{method} {scenario} {agents}", disable=not progress,
-               leave=False, dynamic_ncols=True)
-    pool = ProcessPoolExecutor(workers) if workers > 1 else None
-    try:
-        it = pool.map(_episode, jobs) if pool else map(_episode, jobs)
-        for r in it:
-            results.append(r)
-            recs = [RobotRecord(**d) for res in results for d in res["records"]]
-            agg = aggregate(recs)
-            bar.set_postfix(succ=f"{agg['success_rate']:.2f}", coll=f"{agg['collision_rate']:.2f}")
-            bar.update(1)
-    finally:
-        bar.close()
-        if pool:
-            pool.shutdown(cancel_futures=True)
-    recs = [RobotRecord(**d) for res in results for d in res["records"]]
-    return {"method": method, "scenario": scenario, "agents": agents, "neighbours": neighbours,
-            "noise": noise, "episodes": len(results), "seed": seed, **aggregate(recs),
-            "episode_records": [{k: v for k, v in r.items() if k != "records"} for r in results]}
-
-
-def run_table(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    methods = args.methods or ["nh-orca", "drl-nav", "ga3c-cadrl", "giant"]
+def table(args: argparse.Namespace) -> int:
+    """``--table``: the paper's grid (see ``runner.run_table``); 1 if anything is missing."""
+    methods = args.methods or list(TABLE_METHODS)
     neighbours_for = {m: (args.neighbours or DEFAULT_NEIGHBOURS[m]) for m in METHODS}
-    rows, missing = [], []
-    t0 = time.perf_counter()
-    for cell in grid_cells(methods, neighbours_for):
-        row = load_cell(out, cell, args.episodes)
-        if row is None:
-            try:
-                row = run_cell(cell.method, None, cell.scenario, cell.agents, args.episodes,
-                               args.seed, cell.neighbours, args.noise, args.workers,
-                               not args.no_progress, cell.key)
-            except Exception as e:  # a missing model must not lose the other cells
-                missing.append(f"{cell.key}: {e}")
-                continue
-            save_cell(out, cell, row)
-        rows.append(row)
-        write_table(out, rows)
-    write_table(out, rows)
-    bar_charts(out, rows)
-    for scenario, counts in paper()["grid"].items():
-        gif = out / f"{scenario}.gif"
-        if not gif.exists() and "giant" in methods and not args.no_gif:
-            try:
-                res = run_episode(make_policy("giant"), EpisodeSpec(
-                    scenario, counts[1], args.seed, neighbours_for["giant"], args.noise),
-                    record=True)
-                render_gif(gif, res.scenario.geometry, res.trajectory, res.scenario.goals, 0.2,
-                           res.statuses)
-            except Exception as e:
-                missing.append(f"gif {scenario}: {e}")
-    print(f"giant_eval: table of {len(rows)} cells in {time.perf_counter() - t0:.0f} s -> "
-          f"{out / 'table.md'}")
-    for m in missing:
+    _, problems = run_table(Path(args.out), methods, neighbours_for, args.episodes, args.seed,
+                            args.noise, args.workers, gif=not args.no_gif,
+                            progress=not args.no_progress)
+    for m in problems:
         print(f"giant_eval: not evaluated: {m}", file=sys.stderr)
-    return 1 if missing else 0
+    return 1 if problems else 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 1 or args.workers < 1:
         ap.error("--episodes and --workers must be >= 1")
     if args.table:
-        return run_table(args)
+        return table(args)
     if args.scenario not in scenario_names() and not args.scenario.endswith((".yaml", ".yml")):
         ap.error(f"unknown scenario {args.scenario!r}; valid: {', '.join(scenario_names())}")
     neighbours = args.neighbours or DEFAULT_NEIGHBOURS[args.method]
@@ -149,8 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.gif:
         res = run_episode(make_policy(args.method, args.model), EpisodeSpec(
             args.scenario, args.agents, args.seed, neighbours, args.noise), record=True)
-        render_gif(args.gif, res.scenario.geometry, res.trajectory, res.scenario.goals, 0.2,
-                   res.statuses)
+        render_gif(args.gif, res.scenario.geometry, res.trajectory, res.scenario.goals,
+                   shared_params().robot.radius, res.statuses)
     return 0
 
 

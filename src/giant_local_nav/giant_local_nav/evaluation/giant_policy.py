@@ -13,7 +13,7 @@ import numpy as np
 from ..controller import LocalNavigator
 from ..lidar_layout import sim_scan_geometry
 from ..models import resolve_model
-from ..observation import ObservationConfig
+from ..observation import ObservationConfig, input_names
 from ..onnx_policy import OnnxPolicy
 from ..params import local_nav_params
 from ..policy_api import EpisodeContext, StepInput
@@ -29,6 +29,8 @@ class GiantPolicy:
         self.cfg = ObservationConfig.default()
         self.path = resolve_model(model, variant)
         self.onnx = OnnxPolicy(self.path, self.cfg, variant, threads=threads)
+        # The no_gnn variant has no neighbour input: the harness then runs no trackers.
+        self.uses_neighbours = "nodes" in input_names(variant)
         self.nav: LocalNavigator | None = None
 
     def reset(self, context: EpisodeContext) -> None:
@@ -40,22 +42,35 @@ class GiantPolicy:
                                   goal_hysteresis=lp.goal_hysteresis_m,
                                   v_max=context.robot.v_max, w_max=context.robot.w_max)
         self.geometry = sim_scan_geometry(context.lidar)
+        self._goals = np.full((context.n_robots, 2), np.nan)    # last goal given to nav
+        self._plans: list[np.ndarray | None] = [None] * context.n_robots
 
     def act(self, step: StepInput) -> np.ndarray:
+        """Feed the ACTIVE robots' inputs to the navigator and step it once for them.
+
+        Inactive robots (arrived, collided) get (0, 0) and are not fed at all: their inputs
+        could only reach their own, never-used observation. Goals and plans are set only
+        when they change (the same values again would change nothing in the navigator).
+        """
         nav = self.nav
         assert nav is not None, "reset() before act()"
         t = float(step.time)
         a0, inc, rmin, rmax = self.geometry
-        for i in range(step.n):
+        robots = np.flatnonzero(step.active)
+        new_goal = ~np.all(np.asarray(step.goals, dtype=float) == self._goals, axis=1)
+        for i in robots.tolist():
             nav.set_scan(i, step.scans[i], a0, inc, rmin, rmax, t)
             if np.all(np.isfinite(step.poses[i])) and np.all(np.isfinite(step.velocities[i])):
                 nav.set_odom(i, step.poses[i], step.velocities[i], t)
-            nav.set_goal(i, step.goals[i])
-            nav.set_plan(i, step.paths[i])
+            if new_goal[i]:
+                nav.set_goal(i, step.goals[i])
+                self._goals[i] = step.goals[i]
+            if step.paths[i] is not self._plans[i]:
+                nav.set_plan(i, step.paths[i])
+                self._plans[i] = step.paths[i]
             nb = np.asarray(step.neighbours[i], dtype=float).reshape(-1, 4)
             ok = np.all(np.isfinite(nb), axis=1)
             nav.set_neighbours(i, nb[ok, :2], nb[ok, 2:], t)
-        robots = np.flatnonzero(step.active)
         cmds = np.zeros((step.n, 2))
         if len(robots):
             cmds[robots], _ = nav.step(robots.tolist(), t)

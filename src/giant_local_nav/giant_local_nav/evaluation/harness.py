@@ -16,13 +16,13 @@ import numpy as np
 from giant_planner.errors import PlanningError
 from giant_planner.grid import OccupancyMap
 from giant_planner.planner import GlobalPlanner
-from giant_sim.occupancy import occupancy_grid
-from giant_sim.params import shared_params
+from giant_sim.occupancy import GridMap, occupancy_grid
+from giant_sim.params import shared_params, sim_params
 from giant_sim.scenarios import Scenario, load_scenario
 from giant_sim.world import ACTIVE, World
 
 from ..observation import disc_neighbours, running_target
-from ..policy_api import EpisodeContext, Policy, StepInput, robot_params_for
+from ..policy_api import EpisodeContext, Policy, StepInput, params_for
 from .metrics import RobotRecord, aggregate, robot_records
 
 NEIGHBOUR_SOURCES = ("tracker", "truth")
@@ -66,15 +66,41 @@ class EpisodeResult:
                                                                    self.records]}
 
 
-def plan_paths(sc: Scenario, planner: GlobalPlanner | None = None
-               ) -> tuple[list[np.ndarray], np.ndarray]:
+_PLANNER: GlobalPlanner | None = None
+_BACKGROUNDS: dict[tuple, object] = {}
+_NO_NEIGHBOURS = np.zeros((0, 4))
+
+
+def evaluation_planner() -> GlobalPlanner:
+    """This process's planner for evaluation episodes.
+
+    One per process, so that a map is prepared (inflated, search graph compiled) once for
+    all the episodes on it: ``set_map`` caches by map content. Without a planning-time
+    budget: a plan that took long because the machine is loaded must not change a result.
+    """
+    global _PLANNER
+    if _PLANNER is None:
+        from giant_planner.params import load_params
+
+        _PLANNER = GlobalPlanner(replace(load_params(), max_planning_time=0.0))
+    return _PLANNER
+
+
+def scenario_grid(sc: Scenario) -> GridMap:
+    """The scenario's occupancy grid as sim_node publishes it (sim.yaml ``map_resolution``),
+    for the planner and the trackers."""
+    return occupancy_grid(sc.geometry, sim_params().map_resolution)
+
+
+def plan_paths(sc: Scenario, planner: GlobalPlanner | None = None,
+               grid: GridMap | None = None) -> tuple[list[np.ndarray], np.ndarray]:
     """A* path per robot on the scenario's 0.05 m occupancy grid, and each path's length.
 
     A robot without a valid plan gets an empty path (it will stop) and the straight-line
     distance as its reference length.
     """
-    planner = planner or GlobalPlanner()
-    gm = occupancy_grid(sc.geometry, 0.05)
+    planner = planner or evaluation_planner()
+    gm = grid if grid is not None else scenario_grid(sc)
     h, w = gm.shape
     planner.set_map(OccupancyMap.from_flat(gm.data.ravel(), w, h, gm.resolution, *gm.origin))
     paths, lengths = [], np.zeros(sc.n)
@@ -89,30 +115,81 @@ def plan_paths(sc: Scenario, planner: GlobalPlanner | None = None
     return paths, lengths
 
 
-class TrackerNeighbours:
-    """One ``giant_tracker.Tracker`` per robot, fed the robot's noisy scan and odometry."""
+def padded_paths(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(N, P, 2) paths padded with their last point, their lengths (N,) and which are
+    non-empty (N,): one batched running-target call per step instead of one per robot."""
+    lengths = np.array([len(p) for p in paths], dtype=np.int64)
+    out = np.zeros((len(paths), max(1, int(lengths.max(initial=0))), 2))
+    for i, p in enumerate(paths):
+        if len(p):
+            out[i, :len(p)] = p
+            out[i, len(p):] = p[-1]
+    return out, np.maximum(lengths, 1), lengths > 0
 
-    def __init__(self, sc: Scenario, world: World) -> None:
+
+def running_targets(padded: tuple[np.ndarray, np.ndarray, np.ndarray], poses: np.ndarray,
+                    horizon: int) -> np.ndarray:
+    """(N, 2) running target of every robot on its path (NaN without a path); the same
+    points ``observation.running_target`` picks robot by robot."""
+    paths, lengths, has = padded
+    targets = np.full((len(paths), 2), np.nan)
+    if has.any():
+        targets[has] = running_target(paths[has], poses[has], horizon, lengths[has]).point
+    return targets
+
+
+def map_background(grid: GridMap, threshold: int):
+    """The trackers' ``MapBackground`` of ``grid``, shared by every robot of an episode and
+    cached across episodes on the same map: its distance transform is the costly part of
+    setting up a tracker, and it only reads the map."""
+    from giant_tracker.background import MapBackground
+
+    key = (grid.data.tobytes(), grid.data.shape, grid.resolution, tuple(grid.origin), threshold)
+    bg = _BACKGROUNDS.get(key)
+    if bg is None:
+        if len(_BACKGROUNDS) >= 8:
+            _BACKGROUNDS.pop(next(iter(_BACKGROUNDS)))
+        bg = _BACKGROUNDS[key] = MapBackground(grid.data, grid.resolution, grid.origin,
+                                               threshold)
+    return bg
+
+
+class TrackerNeighbours:
+    """One ``giant_tracker.Tracker`` per robot, fed the robot's noisy scan and odometry.
+
+    Only ACTIVE robots' trackers run: a robot that arrived or collided is frozen for the rest
+    of the episode and gets no command, so what its tracker would say is never used (such a
+    robot gets an empty neighbour list). The trackers share one map background.
+    """
+
+    def __init__(self, sc: Scenario, world: World, grid: GridMap | None = None) -> None:
         from giant_sim.lidar import beam_layout
-        from giant_tracker.scan import make_scan
+        from giant_tracker.params import load_params
+        from giant_tracker.scan import Scan, make_scan
         from giant_tracker.tracker import Tracker
 
-        gm = occupancy_grid(sc.geometry, 0.05)
-        self.trackers = [Tracker() for _ in range(sc.n)]
+        params = load_params()
+        gm = grid if grid is not None else scenario_grid(sc)
+        background = map_background(gm, params.background.occupied_threshold)
+        self.trackers = [Tracker(params) for _ in range(sc.n)]
         for t in self.trackers:
-            t.set_map(gm.data, gm.resolution, gm.origin)
-        self.make_scan = make_scan
+            t.set_map(background)
         spec = world.lidar_specs[0]
-        self.a0, self.inc, _ = beam_layout(spec)
-        self.rmin, self.rmax = spec.range_min, spec.range_max
+        a0, inc, _ = beam_layout(spec)
+        self.geometry = (float(a0), float(inc), float(spec.range_min), float(spec.range_max))
+        make_scan(np.zeros(spec.beams), *self.geometry)  # the geometry is checked once here
+        self.scan_type = Scan
 
     def __call__(self, t: float, scans: np.ndarray, poses: np.ndarray,
-                 velocities: np.ndarray) -> list[np.ndarray]:
+                 velocities: np.ndarray, active: np.ndarray | None = None) -> list[np.ndarray]:
+        rmax = self.geometry[3]
+        ranges = np.where(scans >= rmax, np.inf, scans)  # REP 117, as sim_node
         out = []
         for i, tr in enumerate(self.trackers):
-            ranges = np.where(scans[i] >= self.rmax, np.inf, scans[i])  # REP 117, as sim_node
-            scan = self.make_scan(ranges, self.a0, self.inc, self.rmin, self.rmax)
-            res = tr.step(t, scan, poses[i], velocities[i])
+            if active is not None and not active[i]:
+                out.append(_NO_NEIGHBOURS)
+                continue
+            res = tr.step(t, self.scan_type(ranges[i], *self.geometry), poses[i], velocities[i])
             out.append(np.array([[*k.point, *k.velocity] for k in res.tracks]).reshape(-1, 4))
         return out
 
@@ -137,29 +214,34 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
     t_wall = time.perf_counter()
     sc = load_scenario(spec.scenario, agents=spec.agents, seed=spec.seed)
     noisy = spec.noise == "paper"
-    # A policy may declare other robot limits (GA3C-CADRL turns at 5.23 rad/s, as in the paper).
-    base = shared_params()
-    params = replace(base, robot=robot_params_for(policy, base.robot))
+    # A policy may declare other robot limits (GA3C-CADRL turns at 5.23 rad/s, as in the paper)
+    # and its own LiDAR (DRL-Nav's front 180-degree, 512-beam, 4 m scanner, as in its paper).
+    params = params_for(policy, shared_params())
     world = World(sc, seed=spec.seed, noise=noisy, params=params)
     limit = world.params.episode.max_time_s if spec.max_time_s is None else spec.max_time_s
-    paths, lengths = plan_paths(sc, planner)
+    grid = scenario_grid(sc)
+    paths, lengths = plan_paths(sc, planner, grid)
+    padded = padded_paths(paths)
     horizon = world.params.episode.path_horizon
     rng = np.random.default_rng(spec.seed + 1_000_003)
-    tracker = TrackerNeighbours(sc, world) if spec.neighbours == "tracker" else None
+    # A policy that declares it ignores neighbours (GIANT without its GNN) needs no trackers.
+    needs_neighbours = bool(getattr(policy, "uses_neighbours", True))
+    tracker = (TrackerNeighbours(sc, world, grid)
+               if spec.neighbours == "tracker" and needs_neighbours else None)
     policy.reset(EpisodeContext.from_params(sc.geometry, sc.n, world.params, seed=spec.seed))
     traj, stats, speeds, moving = [world.poses.copy()], [world.status.copy()], [], []
     while not world.done and world.time < limit - 1e-9:
         obs = world.observe()
-        targets = np.full((sc.n, 2), np.nan)
-        for i, p in enumerate(paths):
-            if len(p):
-                targets[i] = running_target(p, obs.poses[i], horizon).point[0]
-        if tracker is not None:
-            neighbours = tracker(world.time, obs.scans, obs.poses, obs.velocities)
+        active = world.status == ACTIVE
+        targets = running_targets(padded, obs.poses, horizon)
+        if not needs_neighbours:
+            neighbours = [_NO_NEIGHBOURS] * sc.n
+        elif tracker is not None:
+            neighbours = tracker(world.time, obs.scans, obs.poses, obs.velocities, active)
         else:
             neighbours = truth_neighbours(world, rng, noisy)
         step = StepInput(obs.scans, obs.poses, obs.velocities, world.goals.copy(), paths,
-                         targets, neighbours, world.status == ACTIVE, world.time)
+                         targets, neighbours, active, world.time)
         cmds = np.asarray(policy.act(step), dtype=float).reshape(sc.n, 2)
         moving.append(world.status == ACTIVE)
         world.step(cmds)

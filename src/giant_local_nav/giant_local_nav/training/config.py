@@ -8,9 +8,13 @@ from typing import Any
 
 from giant_sim.params import ConfigError, config_dir, load_yaml
 
-from ..params import check_variant
+from ..params import VARIANTS
 
 EXPERTS = ("nh-orca", "potential_field")
+DRL_NAV = "drl_nav"
+TRAIN_VARIANTS = (*VARIANTS, DRL_NAV)
+"""What ``giant_train`` can train: the GIANT variants and the DRL-Nav baseline (its
+observation, network and reward in ``config/drl_nav.yaml``; same PPO / DAgger machinery)."""
 
 
 @dataclass
@@ -111,7 +115,9 @@ def _build(cls: type, data: dict[str, Any], where: str) -> Any:
 
 def from_dict(data: dict[str, Any], where: str = "train config") -> TrainConfig:
     cfg = _build(TrainConfig, data, where)
-    check_variant(cfg.variant)
+    if cfg.variant not in TRAIN_VARIANTS:
+        raise ConfigError(f"{where}: variant '{cfg.variant}' invalid; accepted: "
+                          f"{list(TRAIN_VARIANTS)}")
     if cfg.device not in ("auto", "cpu", "cuda"):
         raise ConfigError(f"{where}: device '{cfg.device}' invalid; accepted: auto, cpu, cuda")
     if cfg.bc.expert not in EXPERTS:

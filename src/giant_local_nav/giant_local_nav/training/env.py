@@ -12,11 +12,17 @@ velocity with noise, and neighbours from the simulator's ground truth with the s
 A robot's episode ends when it arrives (terminal), collides (terminal) or the world's time
 limit passes (truncation: bootstrapped, not terminal). A world restarts with a freshly
 drawn scenario once none of its robots is active.
+
+Variant ``drl_nav`` (the DRL-Nav baseline, ``config/drl_nav.yaml``) runs the same worlds,
+paths and noise, but the batched worlds cast the paper's own LiDAR (512 beams over the front
+180 degrees, 4 m) with the simulator's exact LiDAR code, the observation is
+``baselines.drl_nav.drl_nav_observation`` (scans, local goal = running target, velocity; no
+neighbours) and the reward is ``reward.drl_nav_reward``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from giant_planner.errors import PlanningError
@@ -30,6 +36,12 @@ from giant_sim.params import shared_params
 from giant_sim.scenarios import Scenario, ScenarioError, load_scenario
 from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
 
+from ..baselines.drl_nav import (
+    drl_nav_layout,
+    drl_nav_lidar_overrides,
+    drl_nav_observation,
+    load_drl_nav_config,
+)
 from ..observation import (
     ObservationConfig,
     ScanHistory,
@@ -39,8 +51,8 @@ from ..observation import (
     neighbour_graph,
     running_target,
 )
-from .config import TrainConfig
-from .reward import reward, social_distance
+from .config import DRL_NAV, TrainConfig
+from .reward import drl_nav_reward, reward, social_distance
 
 CAPACITY_SEGMENTS, CAPACITY_DISCS = 40, 16
 
@@ -86,18 +98,23 @@ class VecNavEnv:
         self.cfg = cfg
         self.ec = cfg.env
         self.sp = shared_params()
-        self.obs_cfg = obs_cfg or ObservationConfig.default()
         self.variant = cfg.variant
+        # DRL-Nav: its own observation layout, LiDAR and reward (config/drl_nav.yaml).
+        self.drl = load_drl_nav_config() if cfg.variant == DRL_NAV else None
+        self.obs_cfg = obs_cfg or (drl_nav_layout(self.drl, self.sp) if self.drl is not None
+                                   else ObservationConfig.default())
+        params = None if self.drl is None else replace(
+            self.sp, lidar=replace(self.sp.lidar, **drl_nav_lidar_overrides(self.obs_cfg)))
         self.rng = np.random.default_rng(seed)
         self.noise_rng = np.random.default_rng(seed + 7919)
         self.W, self.N = self.ec.worlds, self.ec.max_robots
         self.dt = self.sp.robot.dt
         self.max_steps = int(round(self.ec.max_episode_s / self.dt))
         self.planner = GlobalPlanner()
-        self.angles = beam_angles(self.sp.lidar)
         scs = [self._sample_scenario() for _ in range(self.W)]
-        self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise,
+        self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise, params=params,
                                 capacity=(self.N, CAPACITY_SEGMENTS, CAPACITY_DISCS))
+        self.angles = beam_angles(self.world.params.lidar)
         self.paths = np.zeros((self.W, self.N, 2, 2))
         self.path_len = np.ones((self.W, self.N), dtype=np.int64)
         self.stats = EpisodeStats()
@@ -117,6 +134,7 @@ class VecNavEnv:
         return state
 
     def __setstate__(self, state: dict) -> None:
+        state.setdefault("drl", None)   # checkpoints from before the DRL-Nav variant
         self.__dict__.update(state)
         self.planner = GlobalPlanner()
 
@@ -177,6 +195,9 @@ class VecNavEnv:
                                 self.obs_cfg.horizon, self.path_len[widx].reshape(-1))
         self.target[slots] = target.point
         self.obs_poses[slots] = flat_poses
+        if self.drl is not None:   # DRL-Nav: scans, local goal (the running target), velocity
+            return drl_nav_observation(self.obs_cfg, self.history.frames[slots], flat_poses,
+                                       vel.reshape(-1, 2), target.point)
         pts, nvel, valid = disc_neighbours(poses[..., :2], wvel, self.sp.robot.radius,
                                            present=bw.exists[widx])
         m = max(N - 1, 0)
@@ -247,8 +268,13 @@ class VecNavEnv:
         bw.step(cmds)
         arrived = was & (bw.status == ARRIVED)
         collided = was & (bw.status == COLLIDED)
-        d_min = social_distance(bw.poses[..., :2], bw.exists, self.sp.robot.radius)
-        r = reward(self.cfg.reward, arrived, collided, prev, bw.poses[..., :2], target, d_min)
+        if self.drl is not None:   # DRL-Nav's reward: its |w| penalty on the executed turn rate
+            r = drl_nav_reward(self.drl.reward, arrived, collided, prev, bw.poses[..., :2],
+                               target, cmds[..., 1])
+        else:
+            d_min = social_distance(bw.poses[..., :2], bw.exists, self.sp.robot.radius)
+            r = reward(self.cfg.reward, arrived, collided, prev, bw.poses[..., :2], target,
+                       d_min)
         r = np.where(was, r, 0.0).astype(np.float32)
         self.returns += r
         timeout = bw.steps >= self.max_steps

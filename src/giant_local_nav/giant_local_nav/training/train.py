@@ -10,6 +10,10 @@ Stages (``config/train.yaml``):
 2. ``ppo`` -- the paper's PPO (Table I) from the warm-started actor, after a few value-only
    updates so the critic starts from the policy's returns instead of noise.
 
+``--variant drl_nav`` trains the DRL-Nav baseline (Long et al. 2018) with the same stages
+and hyperparameters: its observation, network and reward come from ``config/drl_nav.yaml``
+(``baselines.drl_nav``, ``drl_nav_network``), the result is ``drl_nav.onnx``.
+
 Every ``checkpoint_every`` updates and on Ctrl-C the full state (networks, optimisers,
 counters, the environment and its random generators) is saved atomically to
 ``<output_dir>/checkpoint.pt``; ``--resume`` continues from it. A CSV log, PNG learning
@@ -24,21 +28,45 @@ import json
 import signal
 import sys
 import time
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from giant_sim.atomic import write_figure, write_text
 
-from ..network import ActorCritic, as_tensors, export_onnx
+from ..network import ActorCritic, ActorCriticPair, as_tensors, export_onnx
 from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from .config import TrainConfig, from_dict, load_train_config
+from .config import DRL_NAV, TRAIN_VARIANTS, TrainConfig, from_dict, load_train_config
 from .env import VecNavEnv
 from .ppo import ReplayBuffer, Rollout, bc_replay_update, bc_update, gae, ppo_update
 
 CSV_FIELDS = ["update", "stage", "robot_steps", "wall_s", "steps_per_s", "reward_per_step",
               "episodes", "success", "collision", "timeout", "return", "bc_loss",
               "actor_loss", "critic_loss", "approx_kl", "clip_frac", "action_std"]
+
+
+def retain_freed_memory() -> bool:
+    """Let glibc keep freed memory in the process instead of returning it to the OS.
+
+    A minibatch's activations are large (DRL-Nav: 4096 x 32 x 255 floats = 134 MB for one
+    convolution); glibc serves every block over 32 MB with a fresh mmap and unmaps it when
+    freed, so each gradient step page-faults all of it in again. Measured on the PPO stage of
+    ``--variant drl_nav``: as much system time as compute (user 42 s + sys 37 s -> user 48 s
+    + sys 1.4 s for the same two updates, identical results). The price is an RSS that stays
+    at its peak. Returns False (and changes nothing) where libc has no ``mallopt``.
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_max = -1, -4          # glibc's malloc.h constants
+    return bool(mallopt(m_mmap_max, 0)) and bool(mallopt(m_trim_threshold, 2 ** 31 - 1))
 
 
 def pick_device(name: str) -> torch.device:
@@ -55,7 +83,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.env = VecNavEnv(cfg, seed=cfg.seed)
-        self.model = ActorCritic(cfg.variant).to(device)
+        self.model = build_model(self.env).to(device)
         self.opt_actor = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.ppo.lr_actor)
         self.opt_critic = torch.optim.Adam(self.model.critic.parameters(), lr=cfg.ppo.lr_critic)
         self.opt_bc = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.bc.lr)
@@ -246,6 +274,15 @@ class Trainer:
               file=sys.stderr)
 
 
+def build_model(env: VecNavEnv) -> ActorCriticPair:
+    """The actor-critic pair of the environment's variant, for its observation layout."""
+    if env.drl is not None:
+        from ..drl_nav_network import DrlNavActorCritic
+
+        return DrlNavActorCritic(env.obs_cfg, env.drl.network)
+    return ActorCritic(env.variant, env.obs_cfg)
+
+
 def plot_curves(log: Path, out: Path) -> Path | None:
     """Learning curves (success / collision rates and reward per step) from the CSV log."""
     try:
@@ -274,13 +311,15 @@ def plot_curves(log: Path, out: Path) -> Path | None:
     ax[1].set_xlabel("robot-steps (M)")
     ax[1].legend()
     fig.tight_layout()
-    fig.savefig(out, dpi=90)
+    write_figure(out, fig, dpi=90)
     plt.close(fig)
     return out
 
 
 def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
-                     last: dict | None, curve: Path | None = None) -> None:
+                     last: dict | None, curve: Path | None = None,
+                     extra: dict[str, dict] | None = None) -> None:
+    """The model card; ``extra`` maps further section titles to JSON-able configs."""
     trained = state.get("commands") or ["(not recorded)"]
     lines = [f"# {path.stem} model card", "",
              f"- variant: `{cfg.variant}`",
@@ -295,7 +334,9 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
              f"- learning curve: `{curve.name}`" if curve else "- learning curve: none", "",
              "## Final training metrics", "", "```json", json.dumps(last or {}, indent=2), "```",
              "", "## Config", "", "```json", json.dumps(cfg.to_dict(), indent=2), "```", ""]
-    path.write_text("\n".join(lines))
+    for title, section in (extra or {}).items():
+        lines += [f"## {title}", "", "```json", json.dumps(section, indent=2), "```", ""]
+    write_text(path, "\n".join(lines))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -303,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="giant_train", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--config", help="training YAML (default config/train.yaml)")
-    ap.add_argument("--variant", choices=["giant", "no_gp", "no_gnn"])
+    ap.add_argument("--variant", choices=list(TRAIN_VARIANTS))
     ap.add_argument("--seed", type=int)
     ap.add_argument("--output-dir")
     ap.add_argument("--resume", action="store_true", help="continue from the checkpoint")
@@ -338,6 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"giant_train: error: bad config or --set: {e}", file=sys.stderr)
         return 2
     torch.set_num_threads(cfg.threads)
+    retain_freed_memory()
     out = Path(cfg.output_dir)
     trainer = Trainer(cfg, out, pick_device(cfg.device))
     if args.resume or args.export_only:
@@ -359,7 +401,8 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-MODEL_FILES = {"giant": "giant", "no_gp": "giant_no_gp", "no_gnn": "giant_no_gnn"}
+MODEL_FILES = {"giant": "giant", "no_gp": "giant_no_gp", "no_gnn": "giant_no_gnn",
+               DRL_NAV: "drl_nav"}
 
 
 def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
@@ -373,8 +416,11 @@ def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
     if (out / "train_log.csv").exists():
         with (out / "train_log.csv").open() as f:
             rows = list(csv.DictReader(f))
+    extra = None
+    if trainer.env.drl is not None:
+        extra = {"DRL-Nav (config/drl_nav.yaml, as trained)": asdict(trainer.env.drl)}
     write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv,
-                     rows[-1] if rows else None, curve)
+                     rows[-1] if rows else None, curve, extra)
     print(f"giant_train: wrote {model}")
     return model
 
