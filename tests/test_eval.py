@@ -303,8 +303,18 @@ def test_bench_eval_reports_missing_models(monkeypatch):
     monkeypatch.setattr(bench_eval, "unavailable",
                         lambda m: "ModelError: not trained yet" if m == "giant-no-gp" else None)
     monkeypatch.setattr(bench_eval, "circle40", lambda m: (61.0 if m == "giant" else 2.0, 1200))
+    monkeypatch.setattr(bench_eval, "stand_still_circle40", lambda: 3.0)
     out = bench_eval.run()["eval"]
     assert out["missing"] == {"giant-no-gp": "ModelError: not trained yet"}
     assert "giant-no-gp" not in out["episode_s_circle40"]
     assert set(out["episode_s_circle40"]) == set(bench_eval.methods()) - {"giant-no-gp"}
     assert out["episode_target_met"] is False and "table" not in out
+
+
+def test_stand_still_policy_keeps_every_robot_active_to_the_limit():
+    from giant_local_nav.bench.eval import StandStill
+
+    res = run_episode(StandStill(), EpisodeSpec("circle_eval", 3, 0, "truth", max_time_s=1.0),
+                      record=True)
+    assert len(res.trajectory) == 11 and (res.statuses[-1] == ACTIVE).all()
+    assert [r.outcome for r in res.records] == [STUCK] * 3

@@ -10,12 +10,13 @@ node's timer is called every 10 ms of that clock, as the executor would, scans c
 from __future__ import annotations
 
 import array
+import dataclasses
 
 import pytest
 
 pytest.importorskip("rclpy")
 
-from giant_local_nav.faults.messages import ROBOTS, goal, occupancy, path  # noqa: E402
+from giant_local_nav.faults.messages import ROBOTS, goal, occupancy, odom, path  # noqa: E402
 from giant_local_nav.faults.rig import node_rigs  # noqa: E402
 from giant_local_nav.params import local_nav_params  # noqa: E402
 from giant_sim.params import shared_params  # noqa: E402
@@ -131,3 +132,27 @@ def test_withdrawn_map_stops_robots_through_the_planner_and_returns(rigs, nav) -
         nav.call(f"/{ROBOTS[robot]}/plan", new[-1])
     run(nav, PERIOD, {0: ALL, 1: ALL})
     assert nav.last(0) != (0.0, 0.0) and nav.last(1) != (0.0, 0.0)
+
+
+def test_simulator_restart_clock_going_back_replans_at_once(rigs) -> None:
+    """A new sim_node starts its clock at 0 again while the planner lives on: a robot that
+    teleported to its new start must be replanned now, not once the new clock has passed
+    the old one (replan.min_interval is paced on the node's clock)."""
+    planner = rigs["planner"]
+    planner.node.settings = dataclasses.replace(planner.node.settings, replan_min_interval=1.0)
+    clock = [120.0]
+    planner.node._clock_s = lambda: clock[0]
+    try:
+        planner.good(0, "map", 0.0)
+        planner.request(0)                       # planned at t = 120 s of the old clock
+        assert planner.paths[0][-1] > 0
+        clock[0] = 0.2                           # the new simulator's clock
+        n = len(planner.paths[0])
+        moved = odom(0.0, 0)
+        moved.pose.pose.position.y += 1.0        # 1 m off the plan: a deviation replan
+        planner.call(f"/{ROBOTS[0]}/odom", moved)
+        assert len(planner.paths[0]) == n + 1 and planner.paths[0][-1] > 0
+    finally:
+        del planner.node._clock_s
+        planner.node.settings = dataclasses.replace(planner.node.settings,
+                                                    replan_min_interval=0.0)

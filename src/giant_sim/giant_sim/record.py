@@ -258,7 +258,7 @@ class RecorderProcess:
 def start_recorder(path: str | os.PathLike, topics: list[str] | None = None,
                    duration_s: float | None = None, env: dict[str, str] | None = None,
                    log: str | os.PathLike | None = None) -> RecorderProcess:
-    """Start ``giant_record PATH`` as a child process (its own DDS participant and core time).
+    """Start ``giant_record PATH`` as a child process (its own DDS participant and CPU time).
 
     ``env`` is added to this process's environment (e.g. ROS_DOMAIN_ID). Start it before
     the nodes and stop it after them, so that it sees every topic from the first message
@@ -266,6 +266,9 @@ def start_recorder(path: str | os.PathLike, topics: list[str] | None = None,
     like ``ros2 bag record``; latched topics such as /map are always complete).
     """
     path = Path(path)
+    # A .part left by an earlier killed recording to the same path would pass for this
+    # recorder having started (wait_started); the new recording overwrites it anyway.
+    path.with_name(path.name + PART_SUFFIX).unlink(missing_ok=True)
     args = [sys.executable, "-m", "giant_sim.record", str(path)]
     if topics:
         args += ["--topics", *topics]

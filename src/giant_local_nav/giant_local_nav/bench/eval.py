@@ -6,6 +6,11 @@ ablation, run one after the other in this process -- the target is <= 60 s each.
 lasts until every robot arrived or collided or the 120 s limit; a policy whose robots get
 stuck pays the full 1200 steps (``episode_steps_circle40`` says how many were run).
 
+``stand_still_s_circle40_tracker``: the same episode with every robot standing still for
+the whole 120 s, neighbours from the 40 LiDAR trackers: the worst case of the harness and
+the trackers (1200 steps x 40 robots), the policy's own cost excluded -- an upper bound for a
+tracker-fed method whose robots all get stuck.
+
 ``table``: an ESTIMATE of ``giant_eval --table --episodes 20 --workers 2``. A sample of
 ``GIANT_BENCH_EVAL_SAMPLE`` episodes (default 1, seeds 0..) of EVERY cell of the table is run
 on ``GIANT_BENCH_EVAL_WORKERS`` (default 2) worker processes through the table's own runner,
@@ -24,6 +29,8 @@ from __future__ import annotations
 import os
 import time
 from collections import defaultdict
+
+import numpy as np
 
 from ..evaluation.harness import EpisodeSpec, run_episode
 from ..evaluation.methods import DEFAULT_NEIGHBOURS, make_policy
@@ -56,6 +63,25 @@ def circle40(method: str) -> tuple[float, int]:
     res = run_episode(policy, EpisodeSpec("circle_eval", 40, 0, DEFAULT_NEIGHBOURS[method]),
                       record=True)
     return time.perf_counter() - t, int(len(res.trajectory) - 1)
+
+
+class StandStill:
+    """A policy whose robots never move (the worst case for the episode's length)."""
+
+    name = "stand-still"
+
+    def reset(self, context) -> None:
+        self.n = context.n_robots
+
+    def act(self, step) -> np.ndarray:
+        return np.zeros((self.n, 2))
+
+
+def stand_still_circle40() -> float:
+    """Wall seconds of a 40-robot circle episode with tracker neighbours and no motion."""
+    t = time.perf_counter()
+    run_episode(StandStill(), EpisodeSpec("circle_eval", 40, 0, "tracker"))
+    return time.perf_counter() - t
 
 
 def table_estimate(available: list[str], sample: int, workers: int) -> dict:
@@ -106,6 +132,7 @@ def run() -> dict:
         "target_episode_s": TARGET_EPISODE_S,
         "episode_target_met": all(v <= TARGET_EPISODE_S for v in episode_s.values()),
         "missing": missing,
+        "stand_still_s_circle40_tracker": round(stand_still_circle40(), 2),
     }
     if os.environ.get("GIANT_BENCH_EVAL_TABLE", "1") != "0":
         out["table"] = table_estimate(available, _env_int("GIANT_BENCH_EVAL_SAMPLE", 1),

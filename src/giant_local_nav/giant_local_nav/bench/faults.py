@@ -9,8 +9,8 @@
   respawn on; local_nav_node[robot_0] is SIGKILLed 2 s into the episode; sim seconds from
   the kill until robot_0 drives again (watchdog stop, runner's report, restart, readiness).
   ``kill_recovery_tracker_s``: the same for tracker_node[robot_1].
-* ``success_10pct_loss``: circle-10 in lockstep over DDS (``giant_bringup``) with
-  ``scan_drop_fraction: 0.1`` in sim.yaml, success over ``LOSS_EPISODES`` episodes.
+* ``success_10pct_loss``: circle-10 in lockstep over DDS (``giant_bringup --param
+  sim.scan_drop_fraction=0.1``), success over ``LOSS_EPISODES`` episodes.
 * ``soak_rss_growth`` and friends: :mod:`giant_local_nav.faults.soak` for ``SOAK_S``.
 
 Timings depend on the machine's load (``load_1min``): measure on a quiet machine.
@@ -24,15 +24,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
-
-import yaml
-from giant_sim.params import config_dir
 
 FUZZ_EXAMPLES = 300        # drawn cases per node on top of the ~300 listed ones
 LOSS_EPISODES = 3          # 30 robots: one failure moves the rate by 3.3 points
@@ -75,16 +71,10 @@ def kill_figures(out: Path) -> dict:
 
 def loss_figures(out: Path, episodes: int) -> dict:
     """circle-10 lockstep over DDS with a share of the scans withheld by sim_node."""
-    cfg = out / "config"
-    shutil.copytree(config_dir(), cfg)
-    sim = yaml.safe_load((cfg / "sim.yaml").read_text())
-    sim["sim_node"]["ros__parameters"]["scan_drop_fraction"] = LOSS_FRACTION
-    (cfg / "sim.yaml").write_text(yaml.safe_dump(sim, sort_keys=False))
-    env = dict(os.environ, GIANT_CONFIG_DIR=str(cfg),
-               ROS_DOMAIN_ID=str(1 + (os.getpid() + 30) % 100))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 30) % 100))
     cmd = [str(Path(sys.executable).parent / "giant_bringup"), "--agents", "10",
            "--scenario", "circle_eval", "--clock", "lockstep", "--episodes", str(episodes),
-           "--output", str(out / "loss")]
+           "--param", f"sim.scan_drop_fraction={LOSS_FRACTION}", "--output", str(out / "loss")]
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)
     try:
         doc = json.loads((out / "loss" / "bringup.json").read_text())

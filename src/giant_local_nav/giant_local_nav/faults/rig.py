@@ -21,6 +21,7 @@ send robot_0 one broken message, send the good rest, then check
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import tempfile
 from collections.abc import Iterator
@@ -365,4 +366,6 @@ def node_rigs() -> Iterator[dict[str, _Rig]]:
             for n in nodes:
                 with contextlib.suppress(Exception):
                     n.destroy_node()
+            nodes.clear()
+            gc.collect()    # free the simulator's pymunk space now, not at interpreter exit
             rclpy.try_shutdown()

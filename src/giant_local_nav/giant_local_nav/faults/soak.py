@@ -73,8 +73,7 @@ class SoakResult:
         ok = [e["success_rate"] for e in self.episodes]
         return {"soak_rss_growth": max(g.values()) if g else None,
                 "soak_rss_growth_per_process": g,
-                "soak_rss_mb": {k: [round(x, 1) for x in (v[0], v[-1])]
-                                for k, v in self.rss_mb.items() if v},
+                "soak_rss_mb": {k: [round(x, 1) for x in v] for k, v in self.rss_mb.items()},
                 "soak_episodes": len(self.episodes), "soak_wall_s": round(self.wall_s, 1),
                 "soak_success_rate": round(float(np.mean(ok)), 4) if ok else None,
                 "soak_latency_p50_ms": [e.get("latency_p50_ms") for e in self.episodes],
