@@ -36,6 +36,10 @@ respawn:
   enabled: false             # restart a planner/tracker/local_nav child that dies mid-episode
   max_restarts: 3            # per child and episode; one more death fails the run (exit 4)
   delay_s: 0.5               # wait this long before restarting
+  keep_running: false        # a planner/tracker/local_nav child that died and is not restarted:
+                             # false ends the run at once (exit 4); true lets the episode go on
+                             # (its robots stop on the sim's cmd_vel watchdog, the others
+                             # finish) and the run still exits 4 with the report
 render:
   png: true                  # <name>.png: trajectories of the first episode
   gif: true                  # <name>.gif: animation of the first episode

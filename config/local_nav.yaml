@@ -13,8 +13,11 @@ local_nav_node:
     neighbour_source: tracked_clusters   # tracked_clusters (the tracker's topic) | none
     stale_timeout_s: 0.5      # scan/odom older than this -> zero Twist
     batch_window_s: 0.01      # pending scans of several robots are batched for this long at most
-    goal_hysteresis_m: 0.15   # once at the goal, stay stopped until odometry reads it farther than
-                              # episode.goal_tolerance + this (noisy odometry would restart the robot)
+    arrival_margin_m: 0.15    # stop when odometry reads the goal within episode.goal_tolerance minus
+                              # this: the worst odometry error (sim: 0.1 m per axis), so a noisy
+                              # reading never parks a robot whose true centre is still outside
+    goal_hysteresis_m: 0.15   # once stopped at the goal, stay stopped until odometry reads it
+                              # farther than the stop distance + this (noise would restart it)
     onnx_threads: 1           # onnxruntime intra-op threads (one core per policy process)
     plan_goal_tolerance_m: 0.6  # a plan ending farther than this from the current goal is for an
                               # old goal -> stop until the planner answers (planner.yaml's

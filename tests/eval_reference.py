@@ -17,7 +17,6 @@ Regenerate (only after a deliberate change of behaviour, and say so in the commi
 from __future__ import annotations
 
 import hashlib
-import json
 import sys
 from pathlib import Path
 

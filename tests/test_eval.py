@@ -302,8 +302,9 @@ def test_bench_eval_reports_missing_models(monkeypatch):
     monkeypatch.setenv("GIANT_BENCH_EVAL_TABLE", "0")
     monkeypatch.setattr(bench_eval, "unavailable",
                         lambda m: "ModelError: not trained yet" if m == "giant-no-gp" else None)
-    monkeypatch.setattr(bench_eval, "circle40", lambda m: (61.0 if m == "giant" else 2.0, 1200))
-    monkeypatch.setattr(bench_eval, "stand_still_circle40", lambda: 3.0)
+    monkeypatch.setattr(bench_eval, "circle40",
+                        lambda m: (61.0 if m == "giant" else 2.0, 1.0, 1200))
+    monkeypatch.setattr(bench_eval, "stand_still_circle40", lambda: (3.0, 2.0))
     out = bench_eval.run()["eval"]
     assert out["missing"] == {"giant-no-gp": "ModelError: not trained yet"}
     assert "giant-no-gp" not in out["episode_s_circle40"]

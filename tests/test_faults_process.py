@@ -71,6 +71,20 @@ def test_killed_planner_is_reported_and_respawned_robots_finish(tmp_path) -> Non
     assert rep.summary["success_rate"] == 1.0, rep.summary
 
 
+def test_killed_local_nav_without_respawn_others_finish(tmp_path) -> None:
+    """respawn.keep_running: the dead child is reported, its robot stands (watchdog) until the
+    time limit, the other robot finishes, and the run still exits CHILD_DIED (4)."""
+    cfg = _cfg(tmp_path, **{"respawn.enabled": False, "respawn.keep_running": True,
+                            "max_time_s": 30.0})
+    rep = kill_during_episode(cfg, "local_nav_node[robot_0]", KILL_AT_S)
+    assert rep.exit_code == 4, rep.reason
+    assert rep.died_event is not None and "killed by SIGKILL" in rep.died_event["detail"]
+    assert rep.respawned_event is None
+    assert rep.stopped_at_s is not None and rep.resumed_at_s is None
+    assert rep.others_moved_m > 1.0
+    assert rep.summary["success_rate"] == 0.5, rep.summary      # robot_1 arrived, robot_0 not
+
+
 def _children(out: Path) -> list[dict]:
     p = out / "logs" / "children.json"
     return json.loads(p.read_text())["children"] if p.exists() else []

@@ -308,3 +308,17 @@ def test_import_boundaries(modules, banned) -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_stop_distance_leaves_room_for_the_worst_odometry_error() -> None:
+    """A robot stops only where even the worst odometry error (uniform per axis, robot.yaml)
+    keeps its true centre inside the simulator's goal tolerance: it can never park outside."""
+    from giant_local_nav.params import local_nav_params
+    from giant_sim.params import ConfigError, shared_params
+
+    sp, lp = shared_params(), local_nav_params()
+    stop = lp.stop_distance(sp.episode.goal_tolerance)
+    assert 0.0 < stop < sp.episode.goal_tolerance
+    assert stop + math.hypot(sp.noise.position_m, sp.noise.position_m) <= sp.episode.goal_tolerance
+    with pytest.raises(ConfigError, match="arrival_margin_m"):
+        lp.stop_distance(lp.arrival_margin_m)

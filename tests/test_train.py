@@ -199,3 +199,16 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert load_checkpoint(out / "checkpoint.pt")["state"]["update"] == state["update"] + 1
+
+
+def test_trim_log_drops_rows_past_the_checkpoint_and_a_torn_line(tmp_path) -> None:
+    from giant_local_nav.training.train import CSV_FIELDS, trim_log
+
+    log = tmp_path / "train_log.csv"
+    header = ",".join(CSV_FIELDS) + "\n"
+    rows = [",".join([str(u), "ppo"] + ["1"] * (len(CSV_FIELDS) - 2)) + "\n" for u in range(1, 6)]
+    log.write_text(header + "".join(rows) + "6,ppo,12")          # killed mid-write
+    trim_log(log, 3)
+    assert log.read_text() == header + "".join(rows[:3])
+    trim_log(log, 10)                                            # nothing to drop: unchanged
+    assert log.read_text() == header + "".join(rows[:3])

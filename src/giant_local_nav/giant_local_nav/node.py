@@ -101,7 +101,7 @@ class LocalNavNode(Node):
             "variant": lp.variant, "model": lp.model, "num_robots": lp.num_robots,
             "neighbour_source": lp.neighbour_source, "stale_timeout_s": lp.stale_timeout_s,
             "batch_window_s": lp.batch_window_s, "onnx_threads": lp.onnx_threads,
-            "goal_hysteresis_m": lp.goal_hysteresis_m,
+            "arrival_margin_m": lp.arrival_margin_m, "goal_hysteresis_m": lp.goal_hysteresis_m,
             "plan_goal_tolerance_m": lp.plan_goal_tolerance_m,
             "max_plan_distance_m": lp.max_plan_distance_m,
             "max_nan_fraction": lp.max_nan_fraction, "warn_throttle_s": lp.warn_throttle_s,
@@ -140,7 +140,8 @@ class LocalNavNode(Node):
         self.namespaces = [ns.strip("/") for ns in namespaces] or [""]
         n = len(self.namespaces)
         self.nav = LocalNavigator(
-            n, self.policy, cfg, lp.variant, goal_tolerance=p["episode.goal_tolerance"],
+            n, self.policy, cfg, lp.variant,
+            goal_tolerance=lp.stop_distance(p["episode.goal_tolerance"]),
             stale_timeout_s=lp.stale_timeout_s, goal_hysteresis=lp.goal_hysteresis_m,
             plan_goal_tolerance=lp.plan_goal_tolerance_m, max_nan_fraction=lp.max_nan_fraction,
             max_plan_distance=lp.max_plan_distance_m,

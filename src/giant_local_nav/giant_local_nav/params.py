@@ -35,6 +35,7 @@ class LocalNavParams:
     stale_timeout_s: float
     batch_window_s: float
     onnx_threads: int
+    arrival_margin_m: float
     goal_hysteresis_m: float
     goal_distance_clip: float
     max_neighbours: int
@@ -46,6 +47,16 @@ class LocalNavParams:
     sync_timeout_s: float
     diagnostics_period_s: float
 
+    def stop_distance(self, goal_tolerance: float) -> float:
+        """Odometry distance to the goal at which a robot stops: the simulator's (true-centre)
+        ``goal_tolerance`` minus the odometry error margin, so a noisy reading can never park a
+        robot that is not counted as arrived."""
+        d = float(goal_tolerance) - self.arrival_margin_m
+        if not d > 0.0:
+            raise ConfigError(f"arrival_margin_m ({self.arrival_margin_m}) must be smaller "
+                              f"than episode.goal_tolerance ({goal_tolerance})")
+        return d
+
     def __post_init__(self) -> None:
         check_variant(self.variant)
         if self.neighbour_source not in NEIGHBOUR_SOURCES:
@@ -55,6 +66,8 @@ class LocalNavParams:
             raise ConfigError(f"stale_timeout_s must be > 0, got {self.stale_timeout_s}")
         if self.batch_window_s < 0.0:
             raise ConfigError(f"batch_window_s must be >= 0, got {self.batch_window_s}")
+        if self.arrival_margin_m < 0.0:
+            raise ConfigError(f"arrival_margin_m must be >= 0, got {self.arrival_margin_m}")
         if self.goal_hysteresis_m < 0.0:
             raise ConfigError(f"goal_hysteresis_m must be >= 0, got {self.goal_hysteresis_m}")
         if self.onnx_threads < 1:
@@ -110,7 +123,7 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
     names = {
         "variant": str, "model": str, "num_robots": int, "neighbour_source": str,
         "stale_timeout_s": float, "batch_window_s": float, "onnx_threads": int,
-        "goal_hysteresis_m": float,
+        "arrival_margin_m": float, "goal_hysteresis_m": float,
         "observation.goal_distance_clip": float, "observation.max_neighbours": int,
         "plan_goal_tolerance_m": float, "max_plan_distance_m": float,
         "max_nan_fraction": float, "warn_throttle_s": float,

@@ -6,6 +6,10 @@ ablation, run one after the other in this process -- the target is <= 60 s each.
 lasts until every robot arrived or collided or the 120 s limit; a policy whose robots get
 stuck pays the full 1200 steps (``episode_steps_circle40`` says how many were run).
 
+``*_cpu_s_*``: the same episodes' CPU time -- with the training runs competing for the
+cores, the better guess of the wall time on a quiet machine (``load_1min`` says how loaded
+this one was).
+
 ``stand_still_s_circle40_tracker``: the same episode with every robot standing still for
 the whole 120 s, neighbours from the 40 LiDAR trackers: the worst case of the harness and
 the trackers (1200 steps x 40 robots), the policy's own cost excluded -- an upper bound for a
@@ -56,13 +60,13 @@ def methods() -> list[str]:
     return list(dict.fromkeys([*TABLE_METHODS, *paper()["ablation"]["methods"]]))
 
 
-def circle40(method: str) -> tuple[float, int]:
-    """(wall seconds, steps) of one 40-robot circle episode, seed 0."""
+def circle40(method: str) -> tuple[float, float, int]:
+    """(wall seconds, CPU seconds, steps) of one 40-robot circle episode, seed 0."""
     policy = make_policy(method)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     res = run_episode(policy, EpisodeSpec("circle_eval", 40, 0, DEFAULT_NEIGHBOURS[method]),
                       record=True)
-    return time.perf_counter() - t, int(len(res.trajectory) - 1)
+    return time.perf_counter() - t, time.process_time() - c, int(len(res.trajectory) - 1)
 
 
 class StandStill:
@@ -77,11 +81,11 @@ class StandStill:
         return np.zeros((self.n, 2))
 
 
-def stand_still_circle40() -> float:
-    """Wall seconds of a 40-robot circle episode with tracker neighbours and no motion."""
-    t = time.perf_counter()
+def stand_still_circle40() -> tuple[float, float]:
+    """(wall, CPU) seconds of a 40-robot circle episode with tracker neighbours, no motion."""
+    t, c = time.perf_counter(), time.process_time()
     run_episode(StandStill(), EpisodeSpec("circle_eval", 40, 0, "tracker"))
-    return time.perf_counter() - t
+    return time.perf_counter() - t, time.process_time() - c
 
 
 def table_estimate(available: list[str], sample: int, workers: int) -> dict:
@@ -93,16 +97,19 @@ def table_estimate(available: list[str], sample: int, workers: int) -> dict:
             for c in cells for s in range(sample)]
     t = time.perf_counter()
     walls: dict[str, list[float]] = defaultdict(list)
+    cpus: dict[str, list[float]] = defaultdict(list)
     failed = {}
     for r in run_jobs(jobs, workers):
         if "error" in r:
             failed[r["key"]] = r["error"]
         else:
             walls[r["key"]].append(r["wall_s"])
+            cpus[r["key"]].append(r["cpu_s"])
     sample_wall = time.perf_counter() - t
     per_cell = {k: sum(v) / len(v) for k, v in walls.items()}
-    cpu = EPISODES_PER_CELL * sum(per_cell.values())
-    est_min = cpu / TABLE_WORKERS / 60.0
+    est_min = EPISODES_PER_CELL * sum(per_cell.values()) / TABLE_WORKERS / 60.0
+    est_cpu_min = (EPISODES_PER_CELL * sum(sum(v) / len(v) for v in cpus.values())
+                   / TABLE_WORKERS / 60.0)
     by_method: dict[str, float] = defaultdict(float)
     for c in cells:
         by_method[c.method] += EPISODES_PER_CELL * per_cell.get(c.key, 0.0) / 60.0
@@ -111,7 +118,10 @@ def table_estimate(available: list[str], sample: int, workers: int) -> dict:
                  f"(x{EPISODES_PER_CELL} episodes / {TABLE_WORKERS} workers, perfect balance "
                  "assumed); the real figure is the full giant_eval --table run"),
         "cells": len(cells), "sampled_episodes": len(jobs), "sample_wall_s": round(sample_wall, 1),
-        "estimate_min": round(est_min, 1), "target_min": TARGET_TABLE_MIN,
+        "estimate_min": round(est_min, 1),
+        # From the episodes' CPU time instead of their wall time: on a loaded machine (the
+        # training runs) this is the better guess of the wall time on a quiet one.
+        "estimate_min_from_cpu": round(est_cpu_min, 1), "target_min": TARGET_TABLE_MIN,
         "target_met": est_min <= TARGET_TABLE_MIN,
         "worker_min_by_method": {m: round(v, 1) for m, v in by_method.items()},
         "episode_s_by_cell": {k: round(v, 2) for k, v in per_cell.items()},
@@ -123,16 +133,20 @@ def run() -> dict:
     """The section's result: ``{"eval": {...}}`` (see the module docstring)."""
     missing = {m: why for m in methods() if (why := unavailable(m)) is not None}
     available = [m for m in methods() if m not in missing]
-    episode_s, steps = {}, {}
+    episode_s, cpu_s, steps = {}, {}, {}
     for m in available:
-        episode_s[m], steps[m] = circle40(m)
+        episode_s[m], cpu_s[m], steps[m] = circle40(m)
+    still_s, still_cpu_s = stand_still_circle40()
     out: dict = {
+        "load_1min": round(os.getloadavg()[0], 2),
         "episode_s_circle40": {m: round(v, 2) for m, v in episode_s.items()},
+        "episode_cpu_s_circle40": {m: round(v, 2) for m, v in cpu_s.items()},
         "episode_steps_circle40": steps,
         "target_episode_s": TARGET_EPISODE_S,
         "episode_target_met": all(v <= TARGET_EPISODE_S for v in episode_s.values()),
         "missing": missing,
-        "stand_still_s_circle40_tracker": round(stand_still_circle40(), 2),
+        "stand_still_s_circle40_tracker": round(still_s, 2),
+        "stand_still_cpu_s_circle40_tracker": round(still_cpu_s, 2),
     }
     if os.environ.get("GIANT_BENCH_EVAL_TABLE", "1") != "0":
         out["table"] = table_estimate(available, _env_int("GIANT_BENCH_EVAL_SAMPLE", 1),

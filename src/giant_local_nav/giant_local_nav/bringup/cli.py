@@ -41,6 +41,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--record", metavar="PATH", help="record every topic to this MCAP file")
     ap.add_argument("--respawn", action="store_true", default=None,
                     help="restart a child that dies during an episode")
+    ap.add_argument("--keep-running", dest="keep_running", action="store_true", default=None,
+                    help="a child that died and is not restarted: its robots stop, the others "
+                    "finish the episode (exit 4 at the end)")
     ap.add_argument("--param", action="append", default=[], metavar="NODE.NAME=VALUE",
                     help="extra ROS parameter for sim|planner|tracker|local_nav, e.g. "
                     "planner.replan.distance=0.0 (VALUE is YAML)")
@@ -67,8 +70,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     from .runner import Bringup, BringupError, ExitCode  # after parsing: --help stays quick
 
-    overrides = {k: v for k, v in vars(args).items() if k not in ("config", "respawn", "param")}
+    overrides = {k: v for k, v in vars(args).items()
+                 if k not in ("config", "respawn", "keep_running", "param")}
     overrides["respawn.enabled"] = args.respawn
+    overrides["respawn.keep_running"] = args.keep_running
     try:
         overrides.update(param_overrides(args.param))
         cfg = load_config(args.config, overrides)

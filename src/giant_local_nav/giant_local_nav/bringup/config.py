@@ -50,6 +50,7 @@ class Respawn:
     enabled: bool
     max_restarts: int
     delay_s: float
+    keep_running: bool    # a child lost for good: its robots stop, the others finish
 
 
 @dataclass(frozen=True)

@@ -163,6 +163,8 @@ class Bringup:
         self._signal: int | None = None
         self._phase = "idle"        # idle | starting | running
         self._respawn_due: dict[str, float] = {}
+        self._lost: dict[str, str] = {}   # children lost for good this episode (keep_running)
+        self.lost_children: list[str] = []   # every loss of the run, for the exit status
         self._recorder = None
 
     # ------------------------------------------------------------------ lifecycle
@@ -236,6 +238,7 @@ class Bringup:
         self.children = [self._child(s, logs) for s in specs]
         self._phase = "starting"
         self._respawn_due.clear()
+        self._lost.clear()
         for c in self.children:
             c.start()
         self._write_children()
@@ -351,6 +354,8 @@ class Bringup:
                     self._event(c, "respawned", f"restart {c.restarts} of "
                                 f"{self.cfg.respawn.max_restarts}; log {c.log_path}")
                 continue
+            if c.name in self._lost:
+                continue
             code = c.poll()
             if code is None:
                 continue
@@ -362,6 +367,14 @@ class Bringup:
             self._event(c, "died", detail + ("; respawning" if can else ""))
             if can:
                 self._respawn_due[c.name] = now + self.cfg.respawn.delay_s
+                continue
+            if (self._phase == "running" and self.cfg.respawn.keep_running
+                    and spec.kind.role != SIM):
+                self._lost[c.name] = describe_status(code)
+                self.lost_children.append(f"{c.name} (episode {self.episode_index}): "
+                                          f"{describe_status(code)}")
+                self.echo(f"{c.name} lost for good: its robots stop (cmd_vel watchdog), the "
+                          "others go on (respawn.keep_running)")
                 continue
             if self._phase == "running":
                 why = ("the simulator holds the world: it cannot be respawned"
@@ -442,6 +455,10 @@ class Bringup:
             self.echo(f"stopping: {reason}")
         finally:
             self.close()
+        if code == ExitCode.OK and self.lost_children:
+            code, reason = ExitCode.CHILD_DIED, ("children died and were not restarted "
+                                                 "(the episodes went on without them): "
+                                                 + "; ".join(self.lost_children))
         files = self._write(episodes, code, reason, final=True)
         return RunResult(code, reason, episodes, res.summary_of(episodes), list(self.events),
                          files)

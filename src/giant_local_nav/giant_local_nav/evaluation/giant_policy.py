@@ -37,7 +37,7 @@ class GiantPolicy:
         lp = local_nav_params()
         self.context = context
         self.nav = LocalNavigator(context.n_robots, self.onnx, self.cfg, self.variant,
-                                  goal_tolerance=context.goal_tolerance,
+                                  goal_tolerance=lp.stop_distance(context.goal_tolerance),
                                   stale_timeout_s=lp.stale_timeout_s,
                                   goal_hysteresis=lp.goal_hysteresis_m,
                                   v_max=context.robot.v_max, w_max=context.robot.w_max)

@@ -27,7 +27,7 @@ import numpy as np
 from giant_sim.params import shared_params
 from giant_sim.world import ACTIVE
 
-from ..bringup import Bringup, BringupConfig, BringupError
+from ..bringup import Bringup, BringupConfig, BringupError, ExitCode
 
 STILL_M = 1e-6
 """A robot whose true pose moved less than this in a step stood still (ground truth has no
@@ -123,6 +123,9 @@ def kill_during_episode(cfg: BringupConfig, victim: str, after_s: float, *,
         t.start()
         try:
             result = b.run_episode(0)
+            if b.lost_children:            # keep_running: the episode went on without it
+                report.exit_code = int(ExitCode.CHILD_DIED)
+                report.reason = "; ".join(b.lost_children)
         except BringupError as e:
             result = b.last_result
             report.exit_code, report.reason = int(e.code), str(e)

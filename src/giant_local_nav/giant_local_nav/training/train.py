@@ -230,8 +230,9 @@ class Trainer:
 
         total = self.cfg.bc.robot_steps + self.cfg.ppo.robot_steps
         log = self.out / "train_log.csv"
-        new_log = not log.exists()
         self.out.mkdir(parents=True, exist_ok=True)
+        trim_log(log, int(self.state["update"]))
+        new_log = not log.exists()
         previous = signal.signal(signal.SIGINT, self._on_sigint)
         bar = tqdm(total=int(total), initial=int(self.state["bc_steps"] + self.state["ppo_steps"]),
                    unit="step", disable=not progress, dynamic_ncols=True)
@@ -399,6 +400,28 @@ def main(argv: list[str] | None = None) -> int:
     else:
         plot_curves(out / "train_log.csv", out / "learning_curve.png")
     return code
+
+
+def trim_log(log: Path, update: int) -> None:
+    """Keep only the CSV rows the checkpoint has seen (``update`` and before), and no torn
+    last line: a run killed after its last checkpoint logged updates that ``--resume`` will
+    redo, and a kill mid-write can leave half a row. Rewritten atomically."""
+    if not log.exists():
+        return
+    text = log.read_text()
+    lines = text.splitlines(keepends=True)
+    if not lines:
+        log.unlink()
+        return
+    keep = [lines[0]]
+    for line in lines[1:]:
+        row = next(csv.reader([line]), [])
+        if (not line.endswith("\n") or len(row) != len(CSV_FIELDS)
+                or not row[0].isdigit() or int(row[0]) > update):
+            break
+        keep.append(line)
+    if len(keep) != len(lines):
+        write_text(log, "".join(keep))
 
 
 MODEL_FILES = {"giant": "giant", "no_gp": "giant_no_gp", "no_gnn": "giant_no_gnn",
