@@ -23,12 +23,14 @@ sees stale data and stops, rather than being told "no neighbours" that nobody ch
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 import rclpy
+import rclpy.executors
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -341,12 +343,36 @@ class TrackerNode(Node):
             self._warn(f"map: ignored ({type(e).__name__}: {e})", "map")
 
 
+def _spin(node: Node) -> None:
+    """Spin on rclpy's EventsExecutor (C++ event queue) unless ``GIANT_EXECUTOR=
+    single_threaded``: the default executor's per-wait Python bookkeeping over one node's
+    many per-robot subscriptions cost more than the tracking itself in ``giant_bench e2e``
+    (see giant_sim/executor.py, which this package may not import). Always spun with a
+    timeout: a blocking spin() of the experimental executor once stalled a test."""
+    executor = None
+    if os.environ.get("GIANT_EXECUTOR", "events") != "single_threaded":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            pass
+        else:
+            executor = EventsExecutor(context=node.context)
+    if executor is None:
+        executor = rclpy.executors.SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.shutdown()
+
+
 def main(args: list[str] | None = None) -> None:
     rclpy.init(args=args)
     node = None
     try:
         node = TrackerNode()
-        rclpy.spin(node)
+        _spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -330,6 +330,12 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
              f"- robot-steps: {int(state['bc_steps'])} behaviour cloning (DAgger) + "
              f"{int(state['ppo_steps'])} PPO",
              f"- updates: {state['update']}", f"- wall time: {state['wall_s'] / 3600:.2f} h",
+             "- status: " + ("finished: the configured budgets are spent"
+                            if state["bc_steps"] >= cfg.bc.robot_steps
+                            and state["ppo_steps"] >= cfg.ppo.robot_steps else
+                            f"INTERMEDIATE: stopped before the configured budgets "
+                            f"({cfg.bc.robot_steps:.3g} DAgger + {cfg.ppo.robot_steps:.3g} PPO "
+                            "robot-steps); `giant_train --resume` continues it"),
              "- produced by this repository's `giant_train` "
              "(giant_local_nav/training); config below",
              f"- learning curve: `{curve.name}`" if curve else "- learning curve: none", "",
