@@ -17,6 +17,7 @@ the first episode (after warm-up: models loaded, caches filled) to the end of th
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
 import time
@@ -58,6 +59,7 @@ class SoakResult:
     rss_mb: dict[str, list[float]] = field(default_factory=dict)   # per process, per episode
     wall_s: float = 0.0
     error: str = ""
+    log_dir: str = ""           # every process's log and parameter file
 
     def growth(self) -> dict[str, float]:
         """Relative RSS growth per process, end of episode 1 -> end of the last."""
@@ -71,7 +73,8 @@ class SoakResult:
                  if len(lat) >= 3 else None)        # ms per hour of soak
         g = self.growth()
         ok = [e["success_rate"] for e in self.episodes]
-        return {"soak_rss_growth": max(g.values()) if g else None,
+        return {"soak_log_dir": self.log_dir,
+                "soak_rss_growth": max(g.values()) if g else None,
                 "soak_rss_growth_per_process": g,
                 "soak_rss_mb": {k: [round(x, 1) for x in v] for k, v in self.rss_mb.items()},
                 "soak_episodes": len(self.episodes), "soak_wall_s": round(self.wall_s, 1),
@@ -125,7 +128,9 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
             executor.spin_once(timeout_sec=0.05)
 
     try:
-        with tempfile.TemporaryDirectory(prefix="giant_soak_") as tmp:
+        # Kept (not a TemporaryDirectory): the node logs are what explains a failed soak.
+        with contextlib.nullcontext(tempfile.mkdtemp(prefix="giant_soak_")) as tmp:
+            out.log_dir = tmp
             cfg = load_config(overrides={
                 "scenario": scenario, "agents": robots, "clock": "realtime",
                 "grouping": "per_package", "output_dir": tmp, "render.png": False,
