@@ -86,22 +86,31 @@ class Probe:
             self.cmds[i].append(int(info["received_timestamp"]))
 
 
+def open_probe(name: str, robots: int, domain_offset: int):
+    """A probe node on its own context and a private DDS domain (so no other test or run
+    hears it): returns (domain, context, node, executor, probe). Shared by the e2e bench and
+    the soak."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    domain = 1 + (os.getpid() + domain_offset) % 100
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node(name, context=context, start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    return domain, context, node, executor, Probe(node, robots, shared_params().robot.dt)
+
+
 def measure(seconds: float = MEASURE_S, robots: int = ROBOTS, scenario: str = SCENARIO,
             seed: int = SEED) -> dict:
     """Bring the stack up with giant_bringup's runner, score ``seconds`` of real-time traffic."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
 
     from ..bringup import Bringup, load_config
 
     dt = shared_params().robot.dt
-    domain = 1 + (os.getpid() + 50) % 100      # private domain: no other test or run hears it
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("e2e_probe", context=context, start_parameter_services=False)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    probe = Probe(node, robots, dt)
+    domain, context, node, executor, probe = open_probe("e2e_probe", robots, 50)
     cpu: dict[str, float] = {}
     try:
         with tempfile.TemporaryDirectory(prefix="giant_e2e_") as tmp:

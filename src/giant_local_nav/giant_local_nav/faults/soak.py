@@ -29,7 +29,7 @@ from giant_sim.atomic import write_text
 from giant_sim.params import shared_params
 from giant_sim.world import ARRIVED
 
-from ..bench.e2e import Probe
+from ..bench.e2e import Probe, open_probe
 from ..bench.e2e_latency import robot_periods, summarise
 from ..bringup import load_config
 from ..bringup.layout import SIM, ChildSpec, child_specs, params_document
@@ -100,19 +100,12 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from giant_sim.episode_status import TOPIC, from_msg
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     dt = shared_params().robot.dt
-    domain = 1 + (os.getpid() + 70) % 100
+    domain, context, node, executor, probe = open_probe("soak_probe", robots, 70)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node("soak_probe", context=context, start_parameter_services=False)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    probe = Probe(node, robots, dt)
     latest: list = [None]
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
