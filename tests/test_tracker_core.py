@@ -336,3 +336,38 @@ def test_scan_dataclass_geometry() -> None:
     assert s.full_circle
     np.testing.assert_allclose(s.angles, [-math.pi, -math.pi / 2, 0.0, math.pi / 2])
     assert not Scan(np.ones(4), 0.0, 0.1, 0.0, 3.5).full_circle
+
+
+def test_reset_of_a_tracker_that_never_accumulated_touches_no_grid_memory() -> None:
+    """Ten robots with a map reset at a simulator restart: their (unused) accumulation
+    grids must stay unresident. Zeroing them made 12.8 MB resident at once in a soak."""
+    import subprocess
+    import sys
+
+    script = (
+        "from giant_tracker.background import AccumulatedBackground\n"
+        "def anon():\n"
+        "    for line in open('/proc/self/status'):\n"
+        "        if line.startswith('RssAnon:'):\n"
+        "            return int(line.split()[1]) / 1024.0\n"
+        "grids = [AccumulatedBackground(0.1, 4.0, 20.0, 40.0) for _ in range(10)]\n"
+        "before = anon()\n"
+        "for g in grids:\n"
+        "    g.clear()\n"
+        "print(anon() - before)\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True, timeout=60)
+    assert float(out.stdout.split()[-1]) < 2.0        # 10 x 1.28 MB if the grids were zeroed
+
+
+def test_clear_after_accumulating_forgets_the_static_cells() -> None:
+    from giant_tracker.background import AccumulatedBackground
+
+    g = AccumulatedBackground(0.1, 1.0, 20.0, 4.0)
+    g.recentre(np.zeros(2))
+    pts = np.array([[0.55, 0.55]] * 3)
+    g.add(pts, 0.0)
+    assert np.isfinite(g.nearest(pts, 0.0)[0]).all()
+    g.clear()
+    g.recentre(np.zeros(2))
+    assert np.isinf(g.nearest(pts, 0.0)[0]).all()

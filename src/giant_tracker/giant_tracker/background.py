@@ -101,7 +101,15 @@ class AccumulatedBackground:
         self._offsets = np.stack(np.meshgrid(k, k, indexing="ij"), -1).reshape(-1, 2)
 
     def clear(self) -> None:
-        """Forget everything (after an odometry reset the old frame is meaningless)."""
+        """Forget everything (after an odometry reset the old frame is meaningless).
+
+        Nothing is written while nothing was accumulated (no origin yet): the grids are
+        allocated zeroed but untouched, so a tracker that uses a map never makes them
+        resident. Zeroing them anyway at every reset (each simulator restart) made ten
+        robots' grids, 12.8 MB, resident at once: a soak's +10 % RSS step.
+        """
+        if self.origin is None:
+            return
         self.hits[:] = 0.0
         self.free[:] = 0.0
         self.origin = None

@@ -25,6 +25,7 @@ import sys
 import tempfile
 import time
 
+from giant_sim.domain import claim_domain
 from giant_sim.params import shared_params
 
 from .e2e_latency import ScanEvent, robot_periods, summarise
@@ -86,14 +87,14 @@ class Probe:
             self.cmds[i].append(int(info["received_timestamp"]))
 
 
-def open_probe(name: str, robots: int, domain_offset: int):
-    """A probe node on its own context and a private DDS domain (so no other test or run
-    hears it): returns (domain, context, node, executor, probe). Shared by the e2e bench and
-    the soak."""
+def open_probe(name: str, robots: int):
+    """A probe node on its own context and a private DDS domain (claimed, so no other test
+    or run hears it): returns (domain, context, node, executor, probe). Shared by the e2e
+    bench and the soak."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    domain = 1 + (os.getpid() + domain_offset) % 100
+    domain = claim_domain()
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node(name, context=context, start_parameter_services=False)
@@ -110,7 +111,7 @@ def measure(seconds: float = MEASURE_S, robots: int = ROBOTS, scenario: str = SC
     from ..bringup import Bringup, load_config
 
     dt = shared_params().robot.dt
-    domain, context, node, executor, probe = open_probe("e2e_probe", robots, 50)
+    domain, context, node, executor, probe = open_probe("e2e_probe", robots)
     cpu: dict[str, float] = {}
     try:
         with tempfile.TemporaryDirectory(prefix="giant_e2e_") as tmp:

@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from giant_sim.domain import claim_domain
+
 FUZZ_EXAMPLES = 300        # drawn cases per node on top of the ~300 listed ones
 LOSS_EPISODES = 3          # 30 robots: one failure moves the rate by 3.3 points
 LOSS_FRACTION = 0.1
@@ -71,7 +73,7 @@ def kill_figures(out: Path) -> dict:
 
 def loss_figures(out: Path, episodes: int) -> dict:
     """circle-10 lockstep over DDS with a share of the scans withheld by sim_node."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(1 + (os.getpid() + 30) % 100))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim_domain()))
     cmd = [str(Path(sys.executable).parent / "giant_bringup"), "--agents", "10",
            "--scenario", "circle_eval", "--clock", "lockstep", "--episodes", str(episodes),
            "--param", f"sim.scan_drop_fraction={LOSS_FRACTION}", "--output", str(out / "loss")]

@@ -36,6 +36,7 @@ from ..bringup.layout import SIM, ChildSpec, child_specs, params_document
 from ..bringup.processes import Child, find_executable, stop_children
 
 ROBOTS = 10
+ROBOT_NS = "robot_"        # the simulator's robot namespaces: /robot_0, /robot_1, ...
 SCENARIO = "circle_eval"
 EPISODE_WALL_S = 240.0     # a real-time episode: the 120 s limit plus start-up, with margin
 MIN_EPISODES = 2           # growth needs a warm baseline (end of episode 1) and a later value
@@ -82,6 +83,9 @@ class SoakResult:
                 "soak_latency_p50_ms": [e.get("latency_p50_ms") for e in self.episodes],
                 "soak_latency_p99_ms": [e.get("latency_p99_ms") for e in self.episodes],
                 "soak_latency_p99_trend_ms_per_h": None if slope is None else round(slope, 2),
+                "soak_scans_received": [e.get("scans_received") for e in self.episodes],
+                "soak_scan_publishers_max": max((e.get("scan_publishers", 0)
+                                                 for e in self.episodes), default=None),
                 "soak_error": self.error}
 
 
@@ -103,7 +107,7 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     dt = shared_params().robot.dt
-    domain, context, node, executor, probe = open_probe("soak_probe", robots, 70)
+    domain, context, node, executor, probe = open_probe("soak_probe", robots)
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     latest: list = [None]
@@ -139,7 +143,7 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
                            if s.kind.role == SIM)
                 sim.parameters["start_paused"] = False   # nobody calls ~/start here
                 ep = _episode(k, _child(sim, env, Path(tmp), f"sim_node_{k}"), probe, latest,
-                              spin, period_ns, cfg.seed + k)
+                              spin, period_ns, cfg.seed + k, node)
                 ep["end_s"] = round(time.monotonic() - t0, 1)
                 out.episodes.append(ep)
                 for c in nodes:
@@ -163,17 +167,24 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
 
 
 def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: int,
-             seed: int) -> dict:
-    """One episode: a fresh sim_node, run until it holds at the end of the episode."""
+             seed: int, node) -> dict:
+    """One episode: a fresh sim_node, run until it holds at the end of the episode.
+
+    Besides outcome and latency it records what explains a failed episode: how many scans
+    and commands the probe heard, and how many processes published ``/robot_0/scan`` while
+    it ran (more than one: another run shares the DDS domain).
+    """
     latest[0] = None
     for i in range(len(probe.scans)):
         probe.scans[i], probe.cmds[i] = [], []
     sim.start()
     try:
         probe.recording = True
+        publishers = 0
         deadline = time.monotonic() + EPISODE_WALL_S
         while time.monotonic() < deadline:
             spin(0.2)
+            publishers = max(publishers, node.count_publishers(f"/{ROBOT_NS}0/scan"))
             s = latest[0]
             if s is not None and s.seed == seed and s.held:
                 break
@@ -193,4 +204,6 @@ def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: in
     return {"episode": k, "seed": seed, "sim_time_s": round(s.time, 1),
             "success_rate": float(np.mean(s.status == ARRIVED)),
             "latency_p50_ms": lat["latency_p50_ms"], "latency_p99_ms": lat["latency_p99_ms"],
-            "missed_fraction": lat["missed_fraction"]}
+            "missed_fraction": lat["missed_fraction"],
+            "scans_received": sum(len(x) for x in probe.scans),
+            "cmds_received": sum(len(x) for x in probe.cmds), "scan_publishers": publishers}
