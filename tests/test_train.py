@@ -212,3 +212,22 @@ def test_trim_log_drops_rows_past_the_checkpoint_and_a_torn_line(tmp_path) -> No
     assert log.read_text() == header + "".join(rows[:3])
     trim_log(log, 10)                                            # nothing to drop: unchanged
     assert log.read_text() == header + "".join(rows[:3])
+
+
+def test_update_flop_count_is_per_sample_and_sees_the_gnn() -> None:
+    """giant_bench train's FLOP figure (the arithmetic behind the throughput target)."""
+    from giant_local_nav.bench.train import update_flops_per_sample
+    from giant_local_nav.network import example_inputs
+
+    obs_cfg = ObservationConfig.default()
+    full = ActorCritic("giant", obs_cfg)
+    small = update_flops_per_sample(full, example_inputs(obs_cfg, "giant", 8, 16))
+    large = update_flops_per_sample(full, example_inputs(obs_cfg, "giant", 32, 16))
+    assert small == pytest.approx(large, rel=1e-9)
+    no_gnn = ActorCritic("no_gnn", obs_cfg)
+    assert update_flops_per_sample(no_gnn, example_inputs(obs_cfg, "no_gnn", 8)) < small
+    # Lower bound by hand: the two trunk layers of actor and critic alone, forward (2 in out)
+    # plus backward (grad input and grad weight, 4 in out) = 6 in out per layer.
+    trunk = sum(6 * m.in_features * m.out_features for net in (full.actor, full.critic)
+                for m in net.backbone.trunk if isinstance(m, torch.nn.Linear))
+    assert small > trunk

@@ -4,6 +4,11 @@ collect: the policy drives ``env.worlds`` worlds (simulation, observations, acto
 forward passes) for one rollout. end_to_end: the same rollout plus the PPO update with the
 paper's 10 epochs. Robot-steps count robots that acted (finished robots waiting for their
 world to restart are not counted).
+
+``update_mflop_per_robot_step`` is the arithmetic behind the end-to-end figure: FLOPs of one
+forward and backward pass of actor and critic per sample (``torch.utils.flop_counter``)
+times the PPO epochs; ``update_gflop_per_s`` is what the update achieved. A target rate
+needs ``rate x update_mflop_per_robot_step`` MFLOP/s for the update alone.
 """
 
 from __future__ import annotations
@@ -16,6 +21,17 @@ import torch
 from ..training.config import load_train_config
 from ..training.ppo import gae, ppo_update
 from ..training.train import Trainer, pick_device
+
+
+def update_flops_per_sample(model, obs: dict[str, torch.Tensor]) -> float:
+    """FLOPs of one forward + backward pass of actor and critic, per sample of ``obs``."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as counter:
+        model.critic(obs).sum().backward()
+        model.actor(obs).sum().backward()
+    model.zero_grad(set_to_none=True)
+    return counter.get_total_flops() / len(next(iter(obs.values())))
 
 
 def run(rollouts: int = 2) -> dict:
@@ -38,9 +54,15 @@ def run(rollouts: int = 2) -> dict:
         collect_s += t1 - t0
         update_s += t2 - t1
         steps += int(ro.alive.sum())
+        samples = ro.flat_alive(adv, ret)
+    obs = {k[4:]: torch.as_tensor(v[:256], device=trainer.device)
+           for k, v in samples.items() if k.startswith("obs.")}
+    mflop = update_flops_per_sample(trainer.model, obs) * p.epochs / 1e6
     return {"train": {
         "collect_robot_steps_per_s": round(steps / collect_s, 1),
         "end_to_end_robot_steps_per_s": round(steps / (collect_s + update_s), 1),
         "worlds": cfg.env.worlds, "robot_slots": cfg.env.worlds * cfg.env.max_robots,
         "ppo_epochs": p.epochs, "device": str(trainer.device), "threads": cfg.threads,
+        "update_mflop_per_robot_step": round(mflop, 1),
+        "update_gflop_per_s": round(steps * mflop / 1e3 / update_s, 1),
     }}

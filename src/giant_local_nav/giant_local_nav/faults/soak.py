@@ -84,8 +84,9 @@ class SoakResult:
                 "soak_latency_p99_ms": [e.get("latency_p99_ms") for e in self.episodes],
                 "soak_latency_p99_trend_ms_per_h": None if slope is None else round(slope, 2),
                 "soak_scans_received": [e.get("scans_received") for e in self.episodes],
-                "soak_scan_publishers_max": max((e.get("scan_publishers", 0)
-                                                 for e in self.episodes), default=None),
+                "soak_foreign_publishers": sum(
+                    max(e.get("scan_publishers", 0), e.get("cmd_vel_publishers", 0)) > 1
+                    for e in self.episodes),      # episodes where another run shared the domain
                 "soak_error": self.error}
 
 
@@ -171,8 +172,8 @@ def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: in
     """One episode: a fresh sim_node, run until it holds at the end of the episode.
 
     Besides outcome and latency it records what explains a failed episode: how many scans
-    and commands the probe heard, and how many processes published ``/robot_0/scan`` while
-    it ran (more than one: another run shares the DDS domain).
+    and commands the probe heard, and how many processes published ``/robot_0/scan`` and
+    ``/robot_0/cmd_vel`` while it ran (more than one: another run shares the DDS domain).
     """
     latest[0] = None
     for i in range(len(probe.scans)):
@@ -180,11 +181,13 @@ def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: in
     sim.start()
     try:
         probe.recording = True
-        publishers = 0
+        publishers = {"scan": 0, "cmd_vel": 0}
         deadline = time.monotonic() + EPISODE_WALL_S
         while time.monotonic() < deadline:
             spin(0.2)
-            publishers = max(publishers, node.count_publishers(f"/{ROBOT_NS}0/scan"))
+            for topic in publishers:
+                publishers[topic] = max(publishers[topic],
+                                        node.count_publishers(f"/{ROBOT_NS}0/{topic}"))
             s = latest[0]
             if s is not None and s.seed == seed and s.held:
                 break
@@ -206,4 +209,5 @@ def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: in
             "latency_p50_ms": lat["latency_p50_ms"], "latency_p99_ms": lat["latency_p99_ms"],
             "missed_fraction": lat["missed_fraction"],
             "scans_received": sum(len(x) for x in probe.scans),
-            "cmds_received": sum(len(x) for x in probe.cmds), "scan_publishers": publishers}
+            "cmds_received": sum(len(x) for x in probe.cmds),
+            "scan_publishers": publishers["scan"], "cmd_vel_publishers": publishers["cmd_vel"]}
