@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from giant_sim.domain import claim_domain
+from giant_sim.domain import claim_domain, ensure_domain_env
 
 FUZZ_EXAMPLES = 300        # drawn cases per node on top of the ~300 listed ones
 LOSS_EPISODES = 3          # 30 robots: one failure moves the rate by 3.3 points
@@ -92,6 +92,7 @@ def measure(fuzz_examples: int = FUZZ_EXAMPLES, loss_episodes: int = LOSS_EPISOD
     from ..faults.soak import soak
 
     out: dict = {}
+    ensure_domain_env()   # the kill runs' bringups inherit it: no other run may hear them
     with tempfile.TemporaryDirectory(prefix="giant_faults_") as tmp:
         work = Path(tmp)
         out.update(fuzz_figures(fuzz_examples))
