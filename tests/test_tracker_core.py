@@ -338,19 +338,24 @@ def test_scan_dataclass_geometry() -> None:
     assert not Scan(np.ones(4), 0.0, 0.1, 0.0, 3.5).full_circle
 
 
-def test_reset_of_a_tracker_that_never_accumulated_touches_no_grid_memory() -> None:
-    """Ten robots with a map reset at a simulator restart: their (unused) accumulation
-    grids must stay unresident. Zeroing them made 12.8 MB resident at once in a soak."""
+def test_reset_after_a_little_accumulation_makes_no_grid_memory_resident() -> None:
+    """The soak's sequence: ten robots accumulate a few static returns before the map
+    arrives, then the simulator restarts (reset). Zeroing the grids at that reset made all
+    ten robots' grids resident at once (12.8 MB, a +10 % RSS step); dropping them must not."""
     import subprocess
     import sys
 
     script = (
+        "import numpy as np\n"
         "from giant_tracker.background import AccumulatedBackground\n"
         "def anon():\n"
         "    for line in open('/proc/self/status'):\n"
         "        if line.startswith('RssAnon:'):\n"
         "            return int(line.split()[1]) / 1024.0\n"
         "grids = [AccumulatedBackground(0.1, 4.0, 20.0, 40.0) for _ in range(10)]\n"
+        "for g in grids:\n"
+        "    g.recentre(np.zeros(2))\n"
+        "    g.add(np.array([[1.0, 1.0], [2.0, -1.0]]), 0.0)\n"
         "before = anon()\n"
         "for g in grids:\n"
         "    g.clear()\n"

@@ -92,10 +92,8 @@ class AccumulatedBackground:
         self.min_hits = min_hits
         self.decay = math.log(2.0) / half_life_s
         self.n = max(int(math.ceil(size_m / resolution)), 8)
-        self.hits = np.zeros((self.n, self.n), dtype=np.float32)
-        self.stamp = np.zeros((self.n, self.n), dtype=np.float64)
-        self.free = np.zeros((self.n, self.n), dtype=np.float32)
-        self.free_stamp = np.zeros((self.n, self.n), dtype=np.float64)
+        # The four grids exist only while accumulating (origin set): see ``clear``.
+        self.hits = self.stamp = self.free = self.free_stamp = np.zeros((0, 0))
         self.origin: np.ndarray | None = None
         k = np.arange(-self._NEIGHBOURHOOD, self._NEIGHBOURHOOD + 1)
         self._offsets = np.stack(np.meshgrid(k, k, indexing="ij"), -1).reshape(-1, 2)
@@ -103,15 +101,12 @@ class AccumulatedBackground:
     def clear(self) -> None:
         """Forget everything (after an odometry reset the old frame is meaningless).
 
-        Nothing is written while nothing was accumulated (no origin yet): the grids are
-        allocated zeroed but untouched, so a tracker that uses a map never makes them
-        resident. Zeroing them anyway at every reset (each simulator restart) made ten
-        robots' grids, 12.8 MB, resident at once: a soak's +10 % RSS step.
+        The grids (4 x 400 x 400 cells, 3.8 MB per robot at the defaults) are dropped, not
+        zeroed, and allocated again only when accumulation restarts: a tracker that has a
+        map never holds them after its first reset. Zeroing them in place made ten robots'
+        grids, 12.8 MB, resident at a simulator restart: a soak's +10 % RSS step.
         """
-        if self.origin is None:
-            return
-        self.hits[:] = 0.0
-        self.free[:] = 0.0
+        self.hits = self.stamp = self.free = self.free_stamp = np.zeros((0, 0))
         self.origin = None
 
     def recentre(self, centre: np.ndarray) -> None:
@@ -119,6 +114,9 @@ class AccumulatedBackground:
         half = 0.5 * self.n * self.resolution
         if self.origin is None:
             self.origin = np.floor((centre - half) / self.resolution) * self.resolution
+            shape = (self.n, self.n)
+            self.hits, self.free = np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+            self.stamp, self.free_stamp = np.zeros(shape), np.zeros(shape)
             return
         rel = (centre - self.origin) / self.resolution
         if np.all(rel > 0.25 * self.n) and np.all(rel < 0.75 * self.n):
