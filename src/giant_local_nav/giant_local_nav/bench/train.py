@@ -48,13 +48,13 @@ def run(rollouts: int = 2) -> dict:
         t1 = time.perf_counter()
         adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal,
                        ro.truncated, ro.bootstrap, p.gamma, p.gae_lambda)
+        samples = ro.flat_alive(adv, ret)
         ppo_update(trainer.model, trainer.opt_actor, trainer.opt_critic,
-                   ro.flat_alive(adv, ret), p, np.random.default_rng(0), trainer.device)
+                   samples, p, np.random.default_rng(0), trainer.device)
         t2 = time.perf_counter()
         collect_s += t1 - t0
         update_s += t2 - t1
         steps += int(ro.alive.sum())
-        samples = ro.flat_alive(adv, ret)
     obs = {k[4:]: torch.as_tensor(v[:256], device=trainer.device)
            for k, v in samples.items() if k.startswith("obs.")}
     mflop = update_flops_per_sample(trainer.model, obs) * p.epochs / 1e6
