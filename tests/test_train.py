@@ -231,3 +231,32 @@ def test_update_flop_count_is_per_sample_and_sees_the_gnn() -> None:
     trunk = sum(6 * m.in_features * m.out_features for net in (full.actor, full.critic)
                 for m in net.backbone.trunk if isinstance(m, torch.nn.Linear))
     assert small > trunk
+
+
+def test_resume_continues_with_the_checkpoints_config(tmp_path, capsys) -> None:
+    """``--resume`` without the original ``--set``s keeps them; new ``--set``s apply on top."""
+    from giant_local_nav.training.train import main
+
+    out = tmp_path / "run"
+    first = ["--output-dir", str(out), "--no-progress", "--max-updates", "1",
+             "--set", "env.worlds=2", "--set", "env.max_robots=4", "--set", "bc.robot_steps=0",
+             "--set", "ppo.rollout_steps=4", "--set", "ppo.minibatch=16", "--set",
+             "ppo.epochs=1", "--set", "ppo.robot_steps=123456", "--set", "threads=1"]
+    assert main(first) == 0
+    ck = out / "checkpoint.pt"
+    assert main(["--output-dir", str(out), "--resume", "--no-progress", "--max-updates", "1"]) == 0
+    cfg = load_checkpoint(ck)["config"]
+    assert load_checkpoint(ck)["state"]["update"] == 2
+    assert (cfg["env"]["worlds"], cfg["env"]["max_robots"], cfg["ppo"]["robot_steps"]) == \
+        (2, 4, 123456)
+    assert main(["--output-dir", str(out), "--resume", "--no-progress", "--max-updates", "1",
+                 "--set", "ppo.robot_steps=777"]) == 0
+    cfg = load_checkpoint(ck)["config"]
+    assert cfg["ppo"]["robot_steps"] == 777 and cfg["env"]["worlds"] == 2
+    capsys.readouterr()
+    assert main(["--output-dir", str(out), "--resume", "--config", "x.yaml"]) == 2
+    assert "--config cannot be combined with --resume" in capsys.readouterr().err
+    assert main(["--output-dir", str(out), "--resume", "--variant", "no_gnn"]) == 2
+    assert "does not match the checkpoint's variant 'giant'" in capsys.readouterr().err
+    assert main(["--output-dir", str(out), "--resume", "--set", "ppo.nope=1"]) == 2
+    assert "ppo.nope" in capsys.readouterr().err

@@ -346,6 +346,32 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
     write_text(path, "\n".join(lines))
 
 
+def resolve_config(base: dict[str, Any], sets: list[str], variant: str | None = None,
+                   seed: int | None = None, output_dir: str | None = None) -> TrainConfig:
+    """``base`` (a config dict) with ``KEY=VALUE`` overrides and the CLI's flags applied.
+
+    Raises ``KeyError`` for an unknown key and ``ValueError`` for a bad value, so that the
+    caller can print one clear error.
+    """
+    d = json.loads(json.dumps(base))          # deep copy; the checkpoint's dict stays intact
+    for item in sets:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE, e.g. ppo.robot_steps=5e6")
+        node = d
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node[p]
+        if leaf not in node:
+            raise KeyError(key)
+        node[leaf] = json.loads(value) if value[:1] in "[{\"" or value.replace(
+            ".", "", 1).replace("e", "", 1).replace("-", "").isdigit() else value
+    for k, v in (("variant", variant), ("seed", seed), ("output_dir", output_dir)):
+        if v is not None:
+            d[k] = v
+    return from_dict(d)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(prog="giant_train", description=__doc__,
@@ -354,7 +380,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variant", choices=list(TRAIN_VARIANTS))
     ap.add_argument("--seed", type=int)
     ap.add_argument("--output-dir")
-    ap.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue from the checkpoint, with the config stored in it "
+                         "(--set changes single values)")
     ap.add_argument("--max-updates", type=int, help="stop after this many updates (this run)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a config value, e.g. --set ppo.robot_steps=5e6")
@@ -363,25 +391,30 @@ def main(argv: list[str] | None = None) -> int:
                     help="export the output dir's checkpoint as it is (ONNX, model card, "
                          "learning curve) into DIR, without training")
     args = ap.parse_args(argv)
+    payload = None
+    if args.resume or args.export_only:
+        if args.config:
+            print("giant_train: error: --config cannot be combined with --resume/--export-only: "
+                  "a resumed run continues with the config stored in its checkpoint; change "
+                  "single values with --set", file=sys.stderr)
+            return 2
+        out_dir = Path(args.output_dir or load_train_config(None).output_dir)
+        try:
+            payload = load_checkpoint(out_dir / "checkpoint.pt")
+        except CheckpointError as e:
+            print(f"giant_train: error: {e}", file=sys.stderr)
+            return 2
     try:
-        cfg = load_train_config(args.config)
-        d = cfg.to_dict()
-        for item in args.set:
-            key, _, value = item.partition("=")
-            node = d
-            *parents, leaf = key.split(".")
-            for p in parents:
-                node = node[p]
-            if leaf not in node:
-                raise KeyError(key)
-            node[leaf] = json.loads(value) if value[:1] in "[{\"" or value.replace(
-                ".", "", 1).replace("e", "", 1).replace("-", "").isdigit() else value
-        for k in ("variant", "seed"):
-            if getattr(args, k) is not None:
-                d[k] = getattr(args, k)
-        if args.output_dir:
-            d["output_dir"] = args.output_dir
-        cfg = from_dict(d)
+        # A resumed run starts from its own config (the --set values it was started with
+        # included), not from today's train.yaml: otherwise forgetting one --set on resume
+        # would silently change the budget or the worlds' description half-way.
+        base = (from_dict(payload["config"], "checkpoint config").to_dict()
+                if payload is not None else load_train_config(args.config).to_dict())
+        cfg = resolve_config(base, args.set, variant=args.variant, seed=args.seed,
+                             output_dir=args.output_dir)
+        if payload is not None and cfg.variant != payload["config"]["variant"]:
+            raise ValueError(f"--variant {cfg.variant} does not match the checkpoint's "
+                             f"variant {payload['config']['variant']!r}")
     except (KeyError, ValueError) as e:
         print(f"giant_train: error: bad config or --set: {e}", file=sys.stderr)
         return 2
@@ -389,12 +422,8 @@ def main(argv: list[str] | None = None) -> int:
     retain_freed_memory()
     out = Path(cfg.output_dir)
     trainer = Trainer(cfg, out, pick_device(cfg.device))
-    if args.resume or args.export_only:
-        try:
-            trainer.restore(load_checkpoint(out / "checkpoint.pt"))
-        except CheckpointError as e:
-            print(f"giant_train: error: {e}", file=sys.stderr)
-            return 2
+    if payload is not None:
+        trainer.restore(payload)
         print(f"giant_train: loaded update {trainer.state['update']}", file=sys.stderr)
     if args.export_only:
         export(trainer, out, Path(args.export_only), argv)
