@@ -237,6 +237,28 @@ def test_controller_stops_without_goal_or_plan() -> None:
     assert nav.step([0], 0.1)[1] == [Status.OK]
 
 
+def test_controller_stops_off_its_plan_even_for_absurd_odometry() -> None:
+    """Farther than max_plan_distance from every plan point -> OFF_PLAN and a zero command;
+    a finite but absurd pose (1e200 m, its square overflows) is off the plan too, silently."""
+    import warnings
+
+    a0, inc = -math.pi, 2 * math.pi / CFG.beams
+    nav = LocalNavigator(1, FakePolicy(), CFG, "giant", goal_tolerance=0.2, stale_timeout_s=0.5,
+                         max_plan_distance=2.0)
+    nav.set_scan(0, np.ones(CFG.beams), a0, inc, 0.0, 3.5, 0.0)
+    nav.set_neighbours(0, np.zeros((0, 2)), np.zeros((0, 2)), 0.0)
+    nav.set_goal(0, (3.0, 0.0))
+    nav.set_plan(0, [[0.0, 0.0], [3.0, 0.0]])
+    for y, expected in ((1.9, Status.OK), (2.1, Status.OFF_PLAN), (1e200, Status.OFF_PLAN)):
+        nav.set_odom(0, (0.0, y, 0.0), (0, 0), 0.0)    # nearest plan point: (0, 0)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            cmds, status = nav.step([0], 0.1)
+        assert status == [expected], y
+        if expected is not Status.OK:
+            assert np.all(cmds == 0)
+
+
 def test_controller_stale_inputs_and_goal_reached() -> None:
     policy = FakePolicy()
     nav = _ready_nav(policy)

@@ -233,7 +233,8 @@ class LocalNavigator:
             return out
         for j, (i, p) in enumerate(zip(idx, plans, strict=True)):
             if p is not None and len(p):
-                d2 = np.square(p - self.poses[i, :2]).sum(axis=1).min()
+                with np.errstate(over="ignore"):     # a 1e200 m pose squares to inf: off plan
+                    d2 = np.square(p - self.poses[i, :2]).sum(axis=1).min()
                 out[j] = not d2 <= self.max_plan_distance ** 2
         return out
 
