@@ -260,3 +260,19 @@ def test_resume_continues_with_the_checkpoints_config(tmp_path, capsys) -> None:
     assert "does not match the checkpoint's variant 'giant'" in capsys.readouterr().err
     assert main(["--output-dir", str(out), "--resume", "--set", "ppo.nope=1"]) == 2
     assert "ppo.nope" in capsys.readouterr().err
+
+
+def test_export_only_works_for_a_checkpoint_copied_without_its_log(tmp_path) -> None:
+    from giant_local_nav.training.train import main
+
+    out = tmp_path / "run"
+    assert main(["--output-dir", str(out), "--no-progress", "--max-updates", "1",
+                 "--set", "env.worlds=2", "--set", "env.max_robots=4", "--set",
+                 "bc.robot_steps=0", "--set", "ppo.rollout_steps=4", "--set",
+                 "ppo.minibatch=16", "--set", "ppo.epochs=1", "--set", "threads=1"]) == 0
+    alone = tmp_path / "copy"
+    alone.mkdir()
+    (alone / "checkpoint.pt").write_bytes((out / "checkpoint.pt").read_bytes())
+    assert main(["--output-dir", str(alone), "--export-only", str(tmp_path / "export")]) == 0
+    assert (tmp_path / "export" / "giant.onnx").stat().st_size > 0
+    assert (tmp_path / "export" / "giant.md").exists()

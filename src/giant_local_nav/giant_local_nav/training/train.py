@@ -292,6 +292,8 @@ def plot_curves(log: Path, out: Path) -> Path | None:
         import matplotlib.pyplot as plt
     except ImportError:
         return None
+    if not log.exists():        # a checkpoint copied without its log still exports
+        return None
     with log.open() as f:
         rows = list(csv.DictReader(f))
     if not rows:
