@@ -231,11 +231,11 @@ class LocalNavigator:
         out = np.zeros(len(plans), dtype=bool)
         if not math.isfinite(self.max_plan_distance):
             return out
-        for j, (i, p) in enumerate(zip(idx, plans, strict=True)):
-            if p is not None and len(p):
-                with np.errstate(over="ignore"):     # a 1e200 m pose squares to inf: off plan
+        with np.errstate(over="ignore"):             # a 1e200 m pose squares to inf: off plan
+            for j, (i, p) in enumerate(zip(idx, plans, strict=True)):
+                if p is not None and len(p):
                     d2 = np.square(p - self.poses[i, :2]).sum(axis=1).min()
-                out[j] = not d2 <= self.max_plan_distance ** 2
+                    out[j] = not d2 <= self.max_plan_distance ** 2
         return out
 
     def _at_goal(self, idx: np.ndarray, goals: np.ndarray) -> np.ndarray:
