@@ -23,3 +23,7 @@
       goal_tolerance: 0.2  # m, centre within 0.2 m of the goal
       max_time_s: 120.0    # success only within 120 s
       path_horizon: 5      # running target = nearest path index + H
+      path_window: 10      # the nearest index is searched only this many points ahead of the
+                           # last one (3 m at 0.3 m spacing), so a robot pushed against a wall
+                           # is not sent to its path beyond the wall; 0 = the whole path, as
+                           # the paper's eq. 3 (giant_local_nav.observation.PathProgress)

@@ -73,6 +73,46 @@ def test_tracker_neighbour_source_runs():
         EpisodeSpec("circle_eval", neighbours="telepathy")
 
 
+def test_harness_replans_like_planner_node():
+    """A robot pushed off its path gets a new A* path from where it stands (planner.yaml
+    replan.*, as planner_node); one on its path keeps it; a failed plan leaves it none."""
+    from giant_local_nav.evaluation.harness import (
+        evaluation_planner,
+        plan_paths,
+        replan_paths,
+        replan_settings,
+    )
+    from giant_planner.replan import distance_to_path
+    from giant_sim.scenarios import load_scenario
+
+    sc = load_scenario("doorway_eval", agents=3, seed=0)
+    planner = evaluation_planner()
+    paths, _ = plan_paths(sc, planner)
+    rule = replan_settings()
+    distance, interval = rule
+    pos = sc.starts[:, :2].copy()
+    k = len(paths[0]) // 3
+    along = paths[0][k + 1] - paths[0][k]
+    normal = np.array([along[1], -along[0]]) / np.hypot(*along)
+    pos[0] = paths[0][k] + (distance + 0.3) * normal        # pushed off its path: replan
+    assert distance_to_path(pos[0], paths[0]) > distance
+    pos[2] = [100.0, 100.0]                                              # off the map: fails
+    last = np.zeros(3)
+    kept = paths[1]
+    rows = replan_paths(sc, planner, paths, last, pos, np.ones(3, bool), interval, rule)
+    assert rows.tolist() == [0, 2]
+    assert paths[1] is kept and last.tolist() == [interval, 0.0, interval]
+    assert np.hypot(*(paths[0][0] - pos[0])) < 0.1        # the new path starts at the robot
+    assert np.allclose(paths[0][-1], sc.goals[0], atol=0.05)
+    assert distance_to_path(pos[0], paths[0]) < 0.1
+    assert len(paths[2]) == 0                               # no plan: that robot stops
+    # not again before min_interval, and never for an inactive robot
+    assert len(replan_paths(sc, planner, paths, last, pos, np.ones(3, bool),
+                            1.5 * interval, rule)) == 0
+    assert len(replan_paths(sc, planner, paths, last, pos, np.zeros(3, bool),
+                            5 * interval, rule)) == 0
+
+
 def test_table_writer_paper_layout(tmp_path):
     rows = []
     for method in ("nh-orca", "giant"):

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from giant_local_nav.observation import (
     ObservationConfig,
+    PathProgress,
     ScanHistory,
     ScanResampler,
     action_to_command,
@@ -100,6 +101,61 @@ def test_empty_path_is_an_error() -> None:
         running_target(np.zeros((0, 2)), np.zeros(3), 5)
     with pytest.raises(ValueError, match="lengths"):
         running_target(np.zeros((2, 4, 2)), np.zeros((2, 3)), 5, np.array([4, 0]))
+
+
+def _doorway_path() -> np.ndarray:
+    """The doorway shape: from (-4, -1) east to a door at x = 0 in the wall y = 0, through it
+    and back west to (-4, 0.3) along the wall, 0.25 m apart (the wall lies between the legs;
+    0.3 m is the planner's clearance)."""
+    out = np.column_stack([np.linspace(-4.0, 0.0, 17), np.full(17, -1.0)])
+    up = np.column_stack([np.zeros(4), [-0.75, -0.5, -0.25, 0.0]])
+    back = np.column_stack([np.linspace(0.0, -4.0, 17), np.full(17, 0.3)])
+    return np.vstack([out, up, back])
+
+
+def test_path_progress_keeps_the_target_on_this_side_of_the_wall() -> None:
+    path = _doorway_path()
+    beside_wall = np.array([-3.0, -0.25, 0.0])     # pushed against the wall, under the last leg
+    # eq. 3 over the whole path: the nearest point is on the far leg, the target behind it
+    far = running_target(path, beside_wall, 5)
+    assert path[far.index[0], 1] > 0.0
+    # with progress: the robot was driving along the first leg when it was pushed
+    prog = PathProgress(1, 10)
+    for x in np.linspace(-4.0, -3.0, 11):
+        t = prog.target(path[None], np.array([[x, -1.0, 0.0]]), 5)
+    assert prog.lower.tolist() == [4]                # at (-3, -1): index 4 of the first leg
+    t = prog.target(path[None], beside_wall[None], 5)
+    assert t.nearest.tolist() == [4] and t.index.tolist() == [9]   # still toward the door
+    assert t.point[0, 1] == pytest.approx(-1.0)
+
+
+def test_path_progress_follows_the_path_and_resets() -> None:
+    path = _line(40, 0.3)[None]
+    prog = PathProgress(1, 10)
+    for x in np.arange(0.0, 9.0, 0.1):               # 0.1 m per step along the path
+        t = prog.target(path, np.array([[x, 0.2, 0.0]]), 5)
+        assert t.nearest[0] == round(x / 0.3)        # the same as eq. 3 on a plain path
+    lower = prog.lower.copy()
+    prog.target(path, np.array([[0.0, 0.0, 0.0]]), 5)    # pushed back: progress stays
+    assert prog.lower.tolist() == lower.tolist()
+    prog.target(path, np.array([[0.0, 0.0, 0.0]]), 5, advance=False)
+    prog.reset()
+    assert prog.target(path, np.array([[0.0, 0.0, 0.0]]), 5).nearest.tolist() == [0]
+    short = _line(3, 0.3)[None]                      # progress beyond a shortened path
+    prog.lower[:] = 30
+    assert prog.target(short, np.array([[0.3, 0.0, 0.0]]), 5).nearest.tolist() == [1]
+
+
+def test_path_window_zero_is_the_papers_rule() -> None:
+    rng = np.random.default_rng(7)
+    paths = rng.uniform(-5, 5, (6, 25, 2))
+    poses = np.column_stack([rng.uniform(-5, 5, (6, 2)), np.zeros(6)])
+    prog = PathProgress(6, 0)
+    prog.lower[:] = 20                                # ignored with window 0
+    got = prog.target(paths, poses, 5)
+    assert got.index.tolist() == running_target(paths, poses, 5).index.tolist()
+    with pytest.raises(Exception, match="path_window"):
+        PathProgress(2, -1)
 
 
 def test_path_features_at_known_pose() -> None:

@@ -344,3 +344,30 @@ def test_stop_distance_leaves_room_for_the_worst_odometry_error() -> None:
     assert stop + math.hypot(sp.noise.position_m, sp.noise.position_m) <= sp.episode.goal_tolerance
     with pytest.raises(ConfigError, match="arrival_margin_m"):
         lp.stop_distance(lp.arrival_margin_m)
+
+
+def test_controller_target_keeps_its_progress_along_the_plan() -> None:
+    """The navigator searches the running target from the robot's progress (PathProgress):
+    pushed against the wall under the plan's last leg it still aims at the door; the same
+    plan re-sent keeps the progress, a new plan starts over."""
+    from dataclasses import replace
+
+    cfg = replace(CFG, path_window=10)
+    a0, inc = -math.pi, 2 * math.pi / cfg.beams
+    nav = LocalNavigator(1, FakePolicy(), cfg, "giant", goal_tolerance=0.2, stale_timeout_s=0.5)
+    out = np.column_stack([np.linspace(-4.0, 0.0, 17), np.full(17, -1.0)])
+    back = np.column_stack([np.linspace(0.0, -4.0, 17), np.full(17, 0.3)])
+    plan = np.vstack([out, [[0.0, -0.5]], back])      # to a door at x = 0 and back west
+    nav.set_scan(0, np.ones(cfg.beams), a0, inc, 0.0, 3.5, 0.0)
+    nav.set_neighbours(0, np.zeros((0, 2)), np.zeros((0, 2)), 0.0)
+    nav.set_goal(0, (-4.0, 0.3))
+    nav.set_plan(0, plan)
+    for x in np.linspace(-4.0, -3.0, 11):
+        nav.set_odom(0, (x, -1.0, 0.0), (0.5, 0.0), 0.0)
+        nav.observe([0])
+    nav.set_odom(0, (-3.0, -0.25, 0.0), (0.0, 0.0), 0.0)   # nearer the far leg than this one
+    assert nav.observe([0])[1].point[0, 1] == pytest.approx(-1.0)
+    nav.set_plan(0, plan.copy())                           # the same plan again
+    assert nav.observe([0])[1].point[0, 1] == pytest.approx(-1.0)
+    nav.set_plan(0, plan + [0.0, 1e-3])                    # a new plan: whole-path search
+    assert nav.observe([0])[1].point[0, 1] > 0.0

@@ -180,7 +180,8 @@ def test_planner_node_single_namespaced_robot(tmp_path):
 
 def test_robot_namespace_resolution():
     from giant_planner.errors import ConfigError
-    from giant_planner.node import distance_to_path, robot_namespaces
+    from giant_planner.node import robot_namespaces
+    from giant_planner.replan import distance_to_path
 
     assert robot_namespaces([], 0) == [""]
     assert robot_namespaces([], 3) == ["robot_0", "robot_1", "robot_2"]

@@ -20,6 +20,7 @@ import numpy as np
 from .observation import (
     NeighbourGraph,
     ObservationConfig,
+    PathProgress,
     RunningTarget,
     ScanHistory,
     ScanResampler,
@@ -27,7 +28,6 @@ from .observation import (
     build_observation,
     input_names,
     neighbour_graph,
-    running_target,
     runtime_pad,
 )
 from .validation import check_beam_count, check_nan_fraction
@@ -99,6 +99,7 @@ class LocalNavigator:
         self.velocities = np.zeros((n, 2))
         self.goals = np.full((n, 2), np.nan)            # NaN: no goal received
         self.plans: list[np.ndarray | None] = [None] * n   # None: none, (0, 2): no path
+        self.progress = PathProgress(n, cfg.path_window)  # nearest plan point so far
         self.points = [np.zeros((0, 2))] * n          # neighbours' closest points, world
         self.point_velocities = [np.zeros((0, 2))] * n  # their velocities, world
         self._raw: dict[int, tuple[np.ndarray, tuple]] = {}   # scans not yet resampled
@@ -149,6 +150,9 @@ class LocalNavigator:
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if not np.all(np.isfinite(pts)):
             raise ValueError("plan: poses must be finite")
+        old = self.plans[i]
+        if old is None or not np.array_equal(old, pts):   # a re-sent plan keeps the progress
+            self.progress.reset(i)
         self.plans[i] = pts
 
     def set_goal(self, i: int, goal: Sequence[float]) -> None:
@@ -259,7 +263,7 @@ class LocalNavigator:
         paths = np.zeros((m, int(lengths.max()), 2))
         for j, p in enumerate(plans):
             paths[j, :len(p)] = p
-        target = running_target(paths, poses, self.cfg.horizon, lengths)
+        target = self.progress.target(paths, poses, self.cfg.horizon, lengths, rows=idx)
         graph = None
         if self.needs_graph:
             counts = [len(self.points[i]) if self.use_neighbours else 0 for i in idx]

@@ -114,6 +114,7 @@ class LocalNavNode(Node):
             "lidar.beams": sp.lidar.beams, "lidar.fov_deg": sp.lidar.fov_deg,
             "lidar.range_max": sp.lidar.range_max, "lidar.frames": sp.lidar.frames,
             "episode.path_horizon": sp.episode.path_horizon,
+            "episode.path_window": sp.episode.path_window,
             "episode.goal_tolerance": sp.episode.goal_tolerance,
         })
         self.declare_parameter("robot_namespaces", Parameter.Type.STRING_ARRAY)
@@ -128,7 +129,8 @@ class LocalNavNode(Node):
             beams=p["lidar.beams"], fov_deg=p["lidar.fov_deg"], range_max=p["lidar.range_max"],
             frames=p["lidar.frames"], horizon=p["episode.path_horizon"],
             goal_distance_clip=lp.goal_distance_clip, max_neighbours=lp.max_neighbours,
-            v_max=p["robot.v_max"], w_max=p["robot.w_max"])
+            v_max=p["robot.v_max"], w_max=p["robot.w_max"],
+            path_window=p["episode.path_window"])
         try:
             path = resolve_model(lp.model, lp.variant)
         except ModelError as e:

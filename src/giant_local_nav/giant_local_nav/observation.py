@@ -91,12 +91,16 @@ class ObservationConfig:
     v_max: float
     w_max: float
     layout_version: int = LAYOUT_VERSION
+    path_window: int = 0    # how the running target is tracked, not part of a model's layout
 
     def __post_init__(self) -> None:
         if self.frames < 1:
             raise ConfigError(f"lidar.frames must be >= 1, got {self.frames}")
         if self.horizon < 0:
             raise ConfigError(f"episode.path_horizon must be >= 0, got {self.horizon}")
+        if self.path_window < 0:
+            raise ConfigError(f"episode.path_window must be >= 0 (0 = whole path), got "
+                              f"{self.path_window}")
         if self.v_max <= 0.0 or self.w_max <= 0.0:
             raise ConfigError(f"robot.v_max and robot.w_max must be > 0, got "
                               f"{self.v_max}, {self.w_max}")
@@ -110,7 +114,8 @@ class ObservationConfig:
         return cls(beams=sp.lidar.beams, fov_deg=sp.lidar.fov_deg, range_max=sp.lidar.range_max,
                    frames=sp.lidar.frames, horizon=sp.episode.path_horizon,
                    goal_distance_clip=lp.goal_distance_clip, max_neighbours=lp.max_neighbours,
-                   v_max=sp.robot.v_max, w_max=sp.robot.w_max)
+                   v_max=sp.robot.v_max, w_max=sp.robot.w_max,
+                   path_window=sp.episode.path_window)
 
     @property
     def lidar(self) -> LidarParams:
@@ -387,10 +392,12 @@ class RunningTarget:
     index: np.ndarray       # (B,) path index: argmin_i |GP[i] - p| + H, clamped to the end
     point: np.ndarray       # (B, 2) GP[index] (world); training's progress reward uses it
     direction: np.ndarray   # (B,) world heading of the path at the target (rad)
+    nearest: np.ndarray     # (B,) the argmin itself (PathProgress keeps it as the next lower)
 
 
 def running_target(paths: np.ndarray, poses: np.ndarray, horizon: int,
-                   lengths: np.ndarray | None = None) -> RunningTarget:
+                   lengths: np.ndarray | None = None, lower: np.ndarray | None = None,
+                   window: int = 0) -> RunningTarget:
     """``p_target = GP[argmin_i |GP[i] - p_agent| + H]`` (paper, eq. 3), H clamped to the end.
 
     ``paths`` (B, P, 2) padded paths with ``lengths`` (B,) valid points each (all P when None),
@@ -398,6 +405,13 @@ def running_target(paths: np.ndarray, poses: np.ndarray, horizon: int,
     that of the segment leaving the target (entering it at the path's end); a one-point path
     points from the robot to the target, or along the heading when the robot is on it.
     Raises ValueError for an empty path: no path means no target (the robot must stop).
+
+    ``lower`` (B,) and ``window`` > 0 restrict the argmin of row b to the indices
+    ``lower[b] .. lower[b] + window`` (a row with ``lower[b] < 0`` searches the whole path):
+    the progress-windowed form that ``PathProgress`` drives. Eq. 3 over the whole path picks
+    the Euclidean-nearest point even through a wall: a robot beside the wall of the doorway
+    under its goal is nearer to the path's last leg, beyond the wall, than to the leg that
+    leads to the door, and its target then lies behind the wall.
     """
     paths = np.asarray(paths, dtype=np.float64)
     poses = np.asarray(poses, dtype=np.float64)
@@ -420,7 +434,15 @@ def running_target(paths: np.ndarray, poses: np.ndarray, horizon: int,
         last = lengths - 1
         if lengths.min() < p:
             d2[np.arange(p) > last[:, None]] = np.inf
-    k = np.minimum(np.argmin(d2, axis=1) + horizon, last)
+    if lower is not None and window > 0:
+        lo = np.asarray(lower, dtype=np.int64).reshape(b)
+        idx = np.arange(p)[None]
+        bounded = lo[:, None] >= 0
+        outside = bounded & ((idx < lo[:, None]) | (idx > lo[:, None] + window))
+        outside &= ~np.all(outside | ~np.isfinite(d2), axis=1, keepdims=True)  # a stale lower
+        d2 = np.where(outside, np.inf, d2)          # past a shortened path: search it all
+    nearest = np.argmin(d2, axis=1)
+    k = np.minimum(nearest + horizon, last)
     point = paths[rows, k]
     seg = np.where((k < last)[:, None], paths[rows, np.minimum(k + 1, last)] - point,
                    point - paths[rows, np.maximum(k - 1, 0)])
@@ -430,7 +452,41 @@ def running_target(paths: np.ndarray, poses: np.ndarray, horizon: int,
         seg = np.where(degenerate[:, None], toward, seg)
         still = np.abs(seg).sum(axis=1) <= 1e-12
         seg[still] = np.stack([np.cos(poses[still, 2]), np.sin(poses[still, 2])], -1)
-    return RunningTarget(k, point, np.arctan2(seg[:, 1], seg[:, 0]))
+    return RunningTarget(k, point, np.arctan2(seg[:, 1], seg[:, 0]), nearest)
+
+
+class PathProgress:
+    """Each robot's progress along its global path: the index of its nearest path point.
+
+    Why: eq. 3 of the paper searches the whole path for the nearest point, so a robot that
+    the crowd pushed against a wall can "jump" to a later stretch of its path on the far side
+    of the wall and be sent into it (measured in doorway_eval: 18 of 45 robots still driving
+    at the time limit had their target behind the wall). Searching only ``window`` points
+    ahead of the last nearest point follows the path the way a path tracker does; ``window``
+    0 is the paper's memoryless rule. A new path must be announced with ``reset`` (its first
+    target is then searched on the whole path again).
+    """
+
+    def __init__(self, n: int, window: int) -> None:
+        if window < 0:
+            raise ConfigError(f"episode.path_window must be >= 0 (0 = whole path), got {window}")
+        self.window = int(window)
+        self.lower = np.full(n, -1, dtype=np.int64)
+
+    def reset(self, rows: np.ndarray | slice | int | None = None) -> None:
+        """Forget the progress of ``rows`` (all when None): they got new paths."""
+        self.lower[slice(None) if rows is None else rows] = -1
+
+    def target(self, paths: np.ndarray, poses: np.ndarray, horizon: int,
+               lengths: np.ndarray | None = None, rows: np.ndarray | None = None,
+               advance: bool = True) -> RunningTarget:
+        """``running_target`` of ``rows`` (all robots when None), searched from their progress;
+        with ``advance`` their progress moves to the nearest points found."""
+        sel = np.arange(len(self.lower)) if rows is None else np.asarray(rows, dtype=np.int64)
+        t = running_target(paths, poses, horizon, lengths, self.lower[sel], self.window)
+        if advance and self.window > 0:
+            self.lower[sel] = t.nearest
+        return t
 
 
 def path_features(target: RunningTarget, poses: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
@@ -571,6 +627,7 @@ __all__ = [
     "LAYOUT_VERSION", "OUTPUT_NAME", "VARIANTS", "NeighbourGraph", "ObservationConfig",
     "RunningTarget", "ScanHistory", "ScanResampler", "action_to_command", "build_observation",
     "disc_neighbours", "goal_features", "input_names", "neighbour_graph", "path_features",
-    "running_target", "runtime_pad", "scan_features", "to_local_polar", "velocity_features",
+    "PathProgress", "running_target", "runtime_pad", "scan_features", "to_local_polar",
+    "velocity_features",
     "world_to_robot", "wrap_angle",
 ]

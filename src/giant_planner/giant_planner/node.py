@@ -38,6 +38,7 @@ from .errors import ConfigError, MapError, PlanErrorCode, PlanningError
 from .grid import OccupancyMap
 from .params import NODE_NAME, NodeSettings, PlannerParams, node_defaults
 from .planner import GlobalPlanner
+from .replan import replan_due
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -242,13 +243,8 @@ class PlannerNode(Node):
         since = self._clock_s() - r.last_plan_time
         # A clock that went back (the simulator restarted) makes every robot due at once:
         # otherwise no replan would come until the new clock passed the old one.
-        due = since >= self.settings.replan_min_interval or since < 0.0
-        if not r.attempted:
-            self._plan(r)
-        elif r.plan is None and due:
-            self._plan(r)          # retry a failed plan: the robot may have moved clear
-        elif (r.plan is not None and self.settings.replan_distance > 0 and due
-              and distance_to_path(r.position, r.plan) > self.settings.replan_distance):
+        if replan_due(r.attempted, r.plan, r.position, since, self.settings.replan_distance,
+                      self.settings.replan_min_interval):
             self._plan(r)
 
     # ---------------------------------------------------------------- planning
@@ -301,18 +297,6 @@ class PlannerNode(Node):
                 ps.pose.orientation.z, ps.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
             msg.poses.append(ps)
         return msg
-
-
-def distance_to_path(xy: tuple[float, float], points: np.ndarray) -> float:
-    """Distance from a point to the polyline ``points`` (N, 2)."""
-    p = np.asarray(xy, dtype=float)
-    if len(points) == 1:
-        return float(np.hypot(*(p - points[0])))
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-18), 0, 1)
-    d = a + t[:, None] * ab - p
-    return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
 
 
 def main(args: list[str] | None = None) -> int:

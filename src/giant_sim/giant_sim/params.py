@@ -114,11 +114,12 @@ class NoiseParams:
 
 @dataclass(frozen=True)
 class EpisodeParams:
-    """Goal tolerance, time limit and the running-target horizon."""
+    """Goal tolerance, time limit and how the running target follows the path."""
 
     goal_tolerance: float
     max_time_s: float
     path_horizon: int
+    path_window: int
 
 
 @dataclass(frozen=True)

@@ -214,7 +214,7 @@ def drl_nav_layout(cfg: DrlNavConfig | None = None,
                         frames=o.frames, horizon=sp.episode.path_horizon,
                         goal_distance_clip=o.goal_distance_clip, max_neighbours=0,
                         v_max=sp.robot.v_max, w_max=sp.robot.w_max,
-                        layout_version=LAYOUT_VERSION)
+                        layout_version=LAYOUT_VERSION, path_window=sp.episode.path_window)
 
 
 def drl_nav_lidar_overrides(layout: DrlNavLayout) -> dict[str, float]:

@@ -16,12 +16,13 @@ import numpy as np
 from giant_planner.errors import PlanningError
 from giant_planner.grid import OccupancyMap
 from giant_planner.planner import GlobalPlanner
+from giant_planner.replan import replan_due
 from giant_sim.occupancy import GridMap, occupancy_grid
 from giant_sim.params import shared_params, sim_params
 from giant_sim.scenarios import Scenario, load_scenario
 from giant_sim.world import ACTIVE, World
 
-from ..observation import disc_neighbours, running_target
+from ..observation import PathProgress, disc_neighbours, running_target
 from ..policy_api import EpisodeContext, Policy, StepInput, params_for
 from .metrics import RobotRecord, aggregate, robot_records
 
@@ -115,6 +116,47 @@ def plan_paths(sc: Scenario, planner: GlobalPlanner | None = None,
     return paths, lengths
 
 
+def replan_settings() -> tuple[float, float]:
+    """planner.yaml ``replan.distance`` and ``replan.min_interval``: the rule planner_node
+    applies, which the harness applies to its episodes too."""
+    from giant_planner.params import NodeSettings, node_defaults
+
+    s = NodeSettings.from_ros(node_defaults())
+    return s.replan_distance, s.replan_min_interval
+
+
+def protocol() -> str:
+    """The episode rules a stored result depends on besides the model: how robots replan and
+    how their running target follows the path (a table cell is reused only under the same)."""
+    distance, interval = replan_settings()
+    return (f"replan={distance:g}m/{interval:g}s;path_window="
+            f"{shared_params().episode.path_window}")
+
+
+def replan_paths(sc: Scenario, planner: GlobalPlanner, paths: list[np.ndarray],
+                 last_plan_s: np.ndarray, positions: np.ndarray, active: np.ndarray,
+                 now: float, rule: tuple[float, float]) -> np.ndarray:
+    """Replan, in place, every ACTIVE robot that planner_node would replan now (``replan_due``
+    on its observed position, as the node sees odometry); returns the replanned rows.
+
+    The map is the one ``plan_paths`` gave ``planner``. A failed plan leaves an empty path
+    (the robot stops) that is retried after ``replan.min_interval``, as in the node.
+    """
+    distance, interval = rule
+    rows = []
+    for i in np.flatnonzero(active):
+        plan = paths[i] if len(paths[i]) else None
+        if not replan_due(True, plan, positions[i], now - last_plan_s[i], distance, interval):
+            continue
+        last_plan_s[i] = now
+        try:
+            paths[i] = planner.plan(tuple(positions[i]), tuple(sc.goals[i])).points
+        except (PlanningError, ArithmeticError, ValueError):
+            paths[i] = np.zeros((0, 2))
+        rows.append(i)
+    return np.array(rows, dtype=np.int64)
+
+
 def padded_paths(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(N, P, 2) paths padded with their last point, their lengths (N,) and which are
     non-empty (N,): one batched running-target call per step instead of one per robot."""
@@ -128,13 +170,19 @@ def padded_paths(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.nd
 
 
 def running_targets(padded: tuple[np.ndarray, np.ndarray, np.ndarray], poses: np.ndarray,
-                    horizon: int) -> np.ndarray:
+                    horizon: int, progress: PathProgress | None = None) -> np.ndarray:
     """(N, 2) running target of every robot on its path (NaN without a path); the same
-    points ``observation.running_target`` picks robot by robot."""
+    points ``observation.running_target`` picks robot by robot, searched from (and
+    advancing) ``progress`` when given -- what GIANT's own navigator does."""
     paths, lengths, has = padded
     targets = np.full((len(paths), 2), np.nan)
     if has.any():
-        targets[has] = running_target(paths[has], poses[has], horizon, lengths[has]).point
+        rows = np.flatnonzero(has)
+        if progress is None:
+            t = running_target(paths[has], poses[has], horizon, lengths[has])
+        else:
+            t = progress.target(paths[has], poses[has], horizon, lengths[has], rows=rows)
+        targets[has] = t.point
     return targets
 
 
@@ -220,9 +268,14 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
     world = World(sc, seed=spec.seed, noise=noisy, params=params)
     limit = world.params.episode.max_time_s if spec.max_time_s is None else spec.max_time_s
     grid = scenario_grid(sc)
-    paths, lengths = plan_paths(sc, planner, grid)
+    planner = planner or evaluation_planner()
+    initial, lengths = plan_paths(sc, planner, grid)
+    paths = list(initial)                  # replanned in place, as planner_node would
     padded = padded_paths(paths)
     horizon = world.params.episode.path_horizon
+    progress = PathProgress(sc.n, world.params.episode.path_window)
+    rule = replan_settings()
+    last_plan_s = np.zeros(sc.n)           # every robot planned at t = 0
     rng = np.random.default_rng(spec.seed + 1_000_003)
     # A policy that declares it ignores neighbours (GIANT without its GNN) needs no trackers.
     needs_neighbours = bool(getattr(policy, "uses_neighbours", True))
@@ -233,15 +286,20 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
     while not world.done and world.time < limit - 1e-9:
         obs = world.observe()
         active = world.status == ACTIVE
-        targets = running_targets(padded, obs.poses, horizon)
+        replanned = replan_paths(sc, planner, paths, last_plan_s, obs.poses[:, :2], active,
+                                 world.time, rule)
+        if len(replanned):
+            padded = padded_paths(paths)
+            progress.reset(replanned)
+        targets = running_targets(padded, obs.poses, horizon, progress)
         if not needs_neighbours:
             neighbours = [_NO_NEIGHBOURS] * sc.n
         elif tracker is not None:
             neighbours = tracker(world.time, obs.scans, obs.poses, obs.velocities, active)
         else:
             neighbours = truth_neighbours(world, rng, noisy)
-        step = StepInput(obs.scans, obs.poses, obs.velocities, world.goals.copy(), paths,
-                         targets, neighbours, active, world.time)
+        step = StepInput(obs.scans, obs.poses, obs.velocities, world.goals.copy(),
+                         list(paths), targets, neighbours, active, world.time)
         cmds = np.asarray(policy.act(step), dtype=float).reshape(sc.n, 2)
         moving.append(world.status == ACTIVE)
         world.step(cmds)
@@ -255,4 +313,4 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
     return EpisodeResult(spec, getattr(policy, "name", type(policy).__name__), records,
                          aggregate(records), time.perf_counter() - t_wall,
                          np.array(traj) if record else None,
-                         np.array(stats) if record else None, sc, paths)
+                         np.array(stats) if record else None, sc, initial)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from giant_sim.atomic import write_json
 
-from .harness import EpisodeSpec, run_episode
+from .harness import EpisodeSpec, protocol, run_episode
 from .methods import make_policy
 from .metrics import RobotRecord, aggregate
 from .table import (
@@ -117,13 +117,14 @@ def unavailable(method: str, model: str | None = None) -> str | None:
 
 
 def model_fingerprint(method: str, model: str | None = None) -> str:
-    """SHA-256 (first 16 hex digits) of the method's model file, "" when it has none: a cell
-    stored with another model must not be reused after retraining."""
+    """SHA-256 (first 16 hex digits) of the method's model file ("" when it has none) and the
+    harness protocol (``harness.protocol``): a cell stored with another model, or under other
+    replanning / path-tracking rules, must not be reused."""
     policy = make_policy(method, model)
     path = getattr(policy, "path", None)
-    if path is None or not Path(path).is_file():
-        return ""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+    digest = ("" if path is None or not Path(path).is_file()
+              else hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16])
+    return f"{digest}|{protocol()}"
 
 
 def cell_row(method: str, scenario: str, agents: int | None, neighbours: str, noise: str,

@@ -44,12 +44,12 @@ from ..baselines.drl_nav import (
 )
 from ..observation import (
     ObservationConfig,
+    PathProgress,
     ScanHistory,
     action_to_command,
     build_observation,
     disc_neighbours,
     neighbour_graph,
-    running_target,
 )
 from .config import DRL_NAV, TrainConfig
 from .reward import drl_nav_reward, reward, social_distance
@@ -117,6 +117,8 @@ class VecNavEnv:
         self.angles = beam_angles(self.world.params.lidar)
         self.paths = np.zeros((self.W, self.N, 2, 2))
         self.path_len = np.ones((self.W, self.N), dtype=np.int64)
+        # the running target follows each path as the navigator and the harness do
+        self.progress = PathProgress(self.W * self.N, self.obs_cfg.path_window)
         self.stats = EpisodeStats()
         self.returns = np.zeros((self.W, self.N))
         for k in range(self.W):
@@ -135,6 +137,9 @@ class VecNavEnv:
 
     def __setstate__(self, state: dict) -> None:
         state.setdefault("drl", None)   # checkpoints from before the DRL-Nav variant
+        if "progress" not in state:     # from before PathProgress: they go on with eq. 3 as is
+            w, n = state["W"], state["N"]
+            state["progress"] = PathProgress(w * n, 0)
         self.__dict__.update(state)
         self.planner = GlobalPlanner()
 
@@ -170,6 +175,7 @@ class VecNavEnv:
             self.paths = grown
         self.paths[k] = 0.0
         self.path_len[k] = 1
+        self.progress.reset(slice(k * self.N, (k + 1) * self.N))
         for i, p in enumerate(paths):
             self.paths[k, i, :len(p)] = p
             self.paths[k, i, len(p):] = p[-1]
@@ -191,8 +197,9 @@ class VecNavEnv:
             wvel = wvel + self.noise_rng.uniform(-v, v, wvel.shape)
         self.history.push(bw.observe_scans(widx).reshape(len(slots), -1), slots)
         flat_poses = poses.reshape(-1, 3)
-        target = running_target(self.paths[widx].reshape(len(slots), -1, 2), flat_poses,
-                                self.obs_cfg.horizon, self.path_len[widx].reshape(-1))
+        target = self.progress.target(self.paths[widx].reshape(len(slots), -1, 2), flat_poses,
+                                      self.obs_cfg.horizon, self.path_len[widx].reshape(-1),
+                                      rows=slots)
         self.target[slots] = target.point
         self.obs_poses[slots] = flat_poses
         if self.drl is not None:   # DRL-Nav: scans, local goal (the running target), velocity
@@ -248,8 +255,9 @@ class VecNavEnv:
             pts, v, _ = disc_neighbours(poses[None, :, :2], wvel[None, k, :n],
                                         self.sp.robot.radius)
             paths = [self.paths[k, i, :self.path_len[k, i]] for i in range(n)]
-            target = running_target(self.paths[k, :n], poses, self.obs_cfg.horizon,
-                                    self.path_len[k, :n]).point
+            target = self.progress.target(self.paths[k, :n], poses, self.obs_cfg.horizon,
+                                          self.path_len[k, :n], rows=np.arange(n) + k * N,
+                                          advance=False).point
             step = StepInput(np.zeros((n, 1)), poses, bw.velocities[k, :n], bw.goals[k, :n],
                              paths, target, [np.column_stack([pts[0, i], v[0, i]])
                                              for i in range(n)],

@@ -1,0 +1,45 @@
+"""When a robot needs a new plan: the rule planner_node applies on every odometry message.
+
+It lives here, without rclpy, so that the evaluation harness replans its episodes exactly as
+the deployed planner_node does (``giant_local_nav.evaluation.harness``): a robot that the
+crowd pushed off its path gets a new one from where it stands instead of chasing the old one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def distance_to_path(xy: tuple[float, float] | np.ndarray, points: np.ndarray) -> float:
+    """Distance from a point to the polyline ``points`` (N, 2)."""
+    p = np.asarray(xy, dtype=float)
+    if len(points) == 1:
+        return float(np.hypot(*(p - points[0])))
+    a, b = points[:-1], points[1:]
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-18), 0, 1)
+    d = a + t[:, None] * ab - p
+    return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
+
+
+def replan_due(attempted: bool, plan: np.ndarray | None, position: tuple[float, float],
+               since_last_s: float, distance: float, min_interval: float) -> bool:
+    """Whether to plan now for a robot with a goal.
+
+    ``attempted``: a plan was tried for the current goal; ``plan``: the current one (None
+    after a failure); ``since_last_s``: time since the last attempt (negative: the clock went
+    back, e.g. a restarted simulator, which makes every robot due); ``distance`` and
+    ``min_interval``: planner.yaml ``replan.*`` (distance 0 = never replan on deviation).
+    A first attempt is always due; a failed plan is retried, and a robot farther than
+    ``distance`` from its plan is replanned, at most once per ``min_interval``.
+    """
+    if not attempted:
+        return True
+    due = since_last_s >= min_interval or since_last_s < 0.0 or math.isnan(since_last_s)
+    if not due:
+        return False
+    if plan is None or len(plan) == 0:
+        return True
+    return distance > 0 and distance_to_path(position, plan) > distance
