@@ -359,3 +359,17 @@ def test_stand_still_policy_keeps_every_robot_active_to_the_limit():
                       record=True)
     assert len(res.trajectory) == 11 and (res.statuses[-1] == ACTIVE).all()
     assert [r.outcome for r in res.records] == [STUCK] * 3
+
+
+def test_cell_fingerprint_follows_model_protocol_and_layout():
+    """A stored cell is reused only for the same model, episode rules and scenario layout."""
+    from giant_local_nav.evaluation.harness import protocol
+    from giant_local_nav.evaluation.runner import cell_fingerprint, model_fingerprint
+
+    fp = model_fingerprint("nh-orca")
+    assert fp == f"|{protocol()}" and "replan=" in fp and "path_window=" in fp
+    a = cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
+    assert a == cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
+    assert a != cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 12, "truth"), 0)
+    assert a != cell_fingerprint(fp, Cell("nh-orca", "random_eval", 8, "truth"), 0)
+    assert a != cell_fingerprint(fp, Cell("nh-orca", "random_eval", 8, "truth"), 1)

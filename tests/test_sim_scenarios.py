@@ -56,6 +56,24 @@ def test_layout_specifics():
     assert np.all(np.sign(h.starts[:, 0]) == -np.sign(h.goals[:, 0]))
 
 
+@pytest.mark.parametrize("n", [8, 12, 16, 7])
+def test_corridor_front_robots_take_the_deepest_goals(n):
+    """Robots swap ends; in each lane, the robot that starts nearer the middle (it arrives
+    first and then stands still) gets the goal nearer the end wall, so no robot that arrived
+    walls off a goal still to be reached."""
+    sc = load_scenario("corridor_eval", agents=n)
+    x0, y0, xg, yg = sc.starts[:, 0], sc.starts[:, 1], sc.goals[:, 0], sc.goals[:, 1]
+    assert np.all(np.sign(x0) == -np.sign(xg)) and np.allclose(y0, yg)
+    assert len({(round(a, 3), round(b, 3)) for a, b in sc.goals}) == n     # distinct goals
+    lanes = np.round(y0 / 0.8).astype(int)
+    for side in (-1, 1):
+        for lane in set(lanes.tolist()):
+            mine = (np.sign(x0) == side) & (lanes == lane)
+            order = np.argsort(np.abs(x0[mine]))             # nearest the middle first
+            depth = np.abs(xg[mine][order])
+            assert np.all(np.diff(depth) < 0), (side, lane, depth)   # ... goes deepest
+
+
 def test_seed_determinism_and_variety():
     a, b, c = (load_scenario("random", seed=s) for s in (5, 5, 6))
     np.testing.assert_array_equal(a.starts, b.starts)

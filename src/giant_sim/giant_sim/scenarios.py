@@ -186,7 +186,15 @@ def gen_room(size: float, n: int, rng: np.random.Generator, radius: float, *,
 def gen_hallway(size: float, n: int, rng: np.random.Generator, radius: float, *,
                 width: float = 2.5, end_margin: float = 0.6, spacing: float = 0.7,
                 lanes: int = 3) -> Layout:
-    """A ``size`` x ``width`` corridor; robots start at both ends and swap ends."""
+    """A ``size`` x ``width`` corridor; robots start at both ends and swap ends.
+
+    Each end holds the robots in columns of ``lanes`` (column 0 nearest the end wall). A robot
+    of column c goes to column C - 1 - c at the other end (C: its end's column count), same
+    lane: the front robots, which arrive first, take the deepest goals. With mirrored columns
+    the robots that arrived first (and stop there) would wall off the goals behind them --
+    0.45 m between two stopped 0.4 m robots, 0.2 m to the wall -- and every robot of a back
+    column would be stuck by the layout, not by its policy.
+    """
     h, w = size / 2, width / 2
     geom = StaticGeometry(bounds=(-h, -w, h, w))
     geom.add_segments(box_walls(-h, -w, h, w))
@@ -195,12 +203,15 @@ def gen_hallway(size: float, n: int, rng: np.random.Generator, radius: float, *,
     side = np.where(k % 2 == 0, -1.0, 1.0)
     j = k // 2
     col, lane = j // lanes, j % lanes
+    per_side = np.where(side < 0, (n + 1) // 2, n // 2)
+    cols = -(-per_side // lanes)                     # columns at this robot's end
     x = side * (h - end_margin - col * spacing)
+    x_goal = -side * (h - end_margin - (cols - 1 - col) * spacing)
     if n and np.abs(x).min() < 0.5:
         raise ScenarioError(f"hallway of length {size} m cannot hold {n} robots at its ends")
     y = lane_y[lane] + rng.uniform(-0.05, 0.05, n)
     starts = np.column_stack([x, y, np.where(side < 0, 0.0, math.pi)])
-    return geom, starts, np.column_stack([-x, y])
+    return geom, starts, np.column_stack([x_goal, y])
 
 
 def gen_map(size: float, n: int, rng: np.random.Generator, radius: float, *,

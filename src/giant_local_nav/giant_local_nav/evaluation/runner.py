@@ -127,6 +127,19 @@ def model_fingerprint(method: str, model: str | None = None) -> str:
     return f"{digest}|{protocol()}"
 
 
+def cell_fingerprint(method_fingerprint: str, cell: Cell, seed: int) -> str:
+    """The method's fingerprint plus a digest of the cell's first layout (walls, obstacles,
+    starts, goals of episode ``seed``): a cell stored before a scenario generator changed
+    must be rerun, not reused."""
+    from giant_sim.scenarios import load_scenario
+
+    sc = load_scenario(cell.scenario, agents=cell.agents, seed=seed)
+    h = hashlib.sha256()
+    for a in (sc.geometry.segments, sc.geometry.discs, sc.starts, sc.goals):
+        h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
+    return f"{method_fingerprint}|layout={h.hexdigest()[:12]}"
+
+
 def cell_row(method: str, scenario: str, agents: int | None, neighbours: str, noise: str,
              seed: int, episodes: list[dict], fingerprint: str = "") -> dict:
     """The aggregate row of a cell from its episode results (ordered by seed)."""
@@ -192,7 +205,7 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
     for cell in cells:
         if cell.method in skipped:
             continue
-        fp = prints[cell.method]
+        fp = cell_fingerprint(prints[cell.method], cell, seed)
         row = load_cell(out, cell, episodes, seed=seed, noise=noise, fingerprint=fp)
         if row is not None:
             rows.append(row)
@@ -241,7 +254,7 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
                 continue
             cell, done = by_key[key], partial[key]
             done.append(r)
-            fp = prints[cell.method]
+            fp = cell_fingerprint(prints[cell.method], cell, seed)
             if len(done) < episodes:
                 write_json(partial_path(out, cell), {"seed": seed, "noise": noise,
                                                      "model_sha256": fp, "episodes": done})
