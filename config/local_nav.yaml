@@ -2,7 +2,8 @@
 # This one file is both the node's --params-file and the defaults of the package's cores
 # (giant_local_nav.params), so training, evaluation and the node read the same values.
 # Robot limits, the LiDAR geometry the model sees and the running-target horizon H are NOT
-# repeated here: they come from robot.yaml (robot.*, lidar.*, episode.path_horizon).
+# repeated here: they come from robot.yaml (robot.*, lidar.*, episode.path_horizon,
+# episode.path_window).
 local_nav_node:
   ros__parameters:
     variant: giant            # giant | no_gp | no_gnn (the paper's full model and its ablations)

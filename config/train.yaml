@@ -6,13 +6,14 @@ device: auto                   # auto (GPU when present) | cpu | cuda
 threads: 2                     # torch CPU threads
 env:
   worlds: 32                   # worlds stepped together (ours)
-  max_robots: 16               # robot slots per world (ours)
+  max_robots: 24               # robot slots per world (ours; a policy trained with at most 16
+                               # collided in 20-robot crowds: README, Results)
   scenarios: [random, circle, plus, doorway, room, hallway]   # the paper's six, at 10 m
   robots:                      # robot count drawn uniformly per episode (ours: curriculum range)
     random: [6, 16]
-    circle: [6, 16]
+    circle: [8, 24]
     plus: [4, 8]
-    doorway: [3, 8]
+    doorway: [4, 10]
     room: [4, 10]
     hallway: [4, 10]
   max_episode_s: 60.0          # time limit of a training episode (truncation, not terminal)
@@ -35,7 +36,7 @@ ppo:                           # paper, Table I (+ rollout and minibatch sizes: 
   minibatch: 4096
   max_grad_norm: 0.5
   critic_warmup_updates: 5     # value-only updates after the BC warm start (ours)
-  robot_steps: 2.0e+6          # PPO budget in robot-steps
+  robot_steps: 4.5e+6          # PPO budget in robot-steps (about 2.3 h at ~550/s on 2 cores)
   init_log_std: -2.3           # action std exp(-2.3) = 0.1 when PPO starts from the BC actor (ours)
 bc:                            # behaviour-cloning / DAgger warm start from a privileged expert (ours)
   expert: nh-orca              # nh-orca (the baseline, true states) | potential_field (built-in controller)
