@@ -21,7 +21,8 @@ def distance_to_path(xy: tuple[float, float] | np.ndarray, points: np.ndarray) -
     ab = b - a
     t = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-18), 0, 1)
     d = a + t[:, None] * ab - p
-    return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
+    with np.errstate(over="ignore", invalid="ignore"):   # an absurd 1e200 m pose: inf
+        return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
 
 
 def replan_due(attempted: bool, plan: np.ndarray | None, position: tuple[float, float],
