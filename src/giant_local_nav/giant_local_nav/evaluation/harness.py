@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field, replace
+from functools import lru_cache
 
 import numpy as np
 from giant_planner.errors import PlanningError
@@ -116,9 +117,11 @@ def plan_paths(sc: Scenario, planner: GlobalPlanner | None = None,
     return paths, lengths
 
 
+@lru_cache(maxsize=1)
 def replan_settings() -> tuple[float, float]:
     """planner.yaml ``replan.distance`` and ``replan.min_interval``: the rule planner_node
-    applies, which the harness applies to its episodes too."""
+    applies, which the harness applies to its episodes too (read once per process, like
+    ``shared_params``: not on every episode)."""
     from giant_planner.params import NodeSettings, node_defaults
 
     s = NodeSettings.from_ros(node_defaults())
