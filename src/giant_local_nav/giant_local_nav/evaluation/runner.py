@@ -202,10 +202,11 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
     rows: list[dict] = []
     partial: dict[str, list[dict]] = {}
     jobs: list[Job] = []
+    cell_prints: dict[str, str] = {}       # per cell, once: it lays out a scenario
     for cell in cells:
         if cell.method in skipped:
             continue
-        fp = cell_fingerprint(prints[cell.method], cell, seed)
+        fp = cell_prints[cell.key] = cell_fingerprint(prints[cell.method], cell, seed)
         row = load_cell(out, cell, episodes, seed=seed, noise=noise, fingerprint=fp)
         if row is not None:
             rows.append(row)
@@ -254,7 +255,7 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
                 continue
             cell, done = by_key[key], partial[key]
             done.append(r)
-            fp = cell_fingerprint(prints[cell.method], cell, seed)
+            fp = cell_prints[cell.key]
             if len(done) < episodes:
                 write_json(partial_path(out, cell), {"seed": seed, "noise": noise,
                                                      "model_sha256": fp, "episodes": done})
