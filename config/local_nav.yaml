@@ -36,3 +36,9 @@ local_nav_node:
     observation:
       goal_distance_clip: 10.0  # m; farther goals/targets read as this far (direction kept)
       max_neighbours: 16        # graph nodes kept (nearest first); padded with a mask
+    safety:
+      shield: true              # LiDAR collision shield (giant_local_nav.shield): slow the policy's
+                                # forward speed when the commanded motion would bring the body
+                                # within shield_margin_m of a scan return; turning is never limited
+      shield_margin_m: 0.03     # m between body and returns (3 x the sim's LiDAR noise at 0.3 m)
+      shield_horizon_s: 0.2     # s of commanded motion that must stay clear (two control periods)

@@ -8,7 +8,8 @@ grid:
 ablation:
   scenario: doorway_eval
   agents: 15
-  methods: [giant, giant-no-gp, giant-no-gnn]
+  methods: [giant, giant-no-gp, giant-no-gnn, giant-no-shield]   # the last: not in the paper,
+                                                                  # the policy without our shield
   # The paper's ablation table (250 trials each), per method: success %, stuck %, collision %,
   # extra time s, average speed m/s.
   paper:

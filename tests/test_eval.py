@@ -83,6 +83,7 @@ def test_harness_replans_like_planner_node():
         replan_settings,
     )
     from giant_planner.replan import distance_to_path
+    from giant_sim.geometry import clearance
     from giant_sim.scenarios import load_scenario
 
     sc = load_scenario("doorway_eval", agents=3, seed=0)
@@ -91,10 +92,13 @@ def test_harness_replans_like_planner_node():
     rule = replan_settings()
     distance, interval = rule
     pos = sc.starts[:, :2].copy()
-    k = len(paths[0]) // 3
-    along = paths[0][k + 1] - paths[0][k]
-    normal = np.array([along[1], -along[0]]) / np.hypot(*along)
-    pos[0] = paths[0][k] + (distance + 0.3) * normal        # pushed off its path: replan
+    for k in range(len(paths[0]) - 1):                       # a push that lands in the open
+        along = paths[0][k + 1] - paths[0][k]
+        normal = np.array([along[1], -along[0]]) / np.hypot(*along)
+        pos[0] = paths[0][k] + (distance + 0.3) * normal     # pushed off its path: replan
+        if (clearance(pos[:1], sc.geometry)[0] > 0.6
+                and distance_to_path(pos[0], paths[0]) > distance):
+            break
     assert distance_to_path(pos[0], paths[0]) > distance
     pos[2] = [100.0, 100.0]                                              # off the map: fails
     last = np.zeros(3)
@@ -368,6 +372,7 @@ def test_cell_fingerprint_follows_model_protocol_and_layout():
 
     fp = model_fingerprint("nh-orca")
     assert fp == f"|{protocol()}" and "replan=" in fp and "path_window=" in fp
+    assert "cost_weight=" in fp and "max_planning_time" not in fp
     a = cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
     assert a == cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
     assert a != cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 12, "truth"), 0)

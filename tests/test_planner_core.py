@@ -62,8 +62,13 @@ def make_map(blocked_or_data: np.ndarray, res: float = 0.1, origin=(0.0, 0.0)) -
     return OccupancyMap.from_flat(data.ravel(), W, H, res, *origin)
 
 
+#: planner.yaml keeps paths off walls with a cost gradient; the optimality tests compare
+#: against plain shortest-path references, so they turn it off unless a test asks for it.
+PLAIN = {"cost_scaling_distance": 0.0, "cost_weight": 0.0}
+
+
 def planner(**changes) -> GlobalPlanner:
-    return GlobalPlanner(dataclasses.replace(load_params(), **changes))
+    return GlobalPlanner(dataclasses.replace(load_params(), **{**PLAIN, **changes}))
 
 
 def dense_points(points: np.ndarray, step: float) -> np.ndarray:

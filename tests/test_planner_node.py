@@ -125,10 +125,10 @@ def test_planner_node_round_trip(tmp_path):
 
             # leave the path by more than replan.distance: a new plan from the new place
             n_before = len(plans[a])
-            where[a] = (2.0, 3.5)
+            where[a] = (0.5, 3.6)                 # top-left corner, > 1 m off the plan
             assert spin_until(node, lambda: len(plans[a]) > n_before, timeout=10.0, proc=proc)
             first = plans[a][-1].poses[0].pose.position
-            assert math.hypot(first.x - 2.0, first.y - 3.5) < 1e-9
+            assert math.hypot(first.x - 0.5, first.y - 3.6) < 1e-9
         text = log.read_text()
         assert "info.width" in text and "NO_VALID_PATH" not in text
         assert "GOAL_OCCUPIED" in text

@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 from giant_sim.geometry import clearance
 from giant_sim.params import shared_params
-from giant_sim.scenarios import ScenarioError, load_scenario, scenario_names, unreachable
+from giant_sim.scenarios import (
+    ScenarioError,
+    gen_doorway,
+    load_scenario,
+    scenario_names,
+    unreachable,
+)
 
 R = shared_params().robot.radius
 TRAINING = {"random": 25, "circle": 24, "plus": 4, "doorway": 5, "room": 8, "hallway": 8}
@@ -54,6 +60,20 @@ def test_layout_specifics():
     assert (xmax - xmin, ymax - ymin) == pytest.approx((10.0, 8.0))
     h = load_scenario("hallway")
     assert np.all(np.sign(h.starts[:, 0]) == -np.sign(h.goals[:, 0]))
+
+
+def test_doorway_goals_leave_the_door_free():
+    """No goal within 1 m of the door: a robot parked there would seal the only exit. The
+    rule is what changed: with door_clearance 0 some evaluation seeds put a goal right there."""
+    near_before = 0
+    for seed in range(20):
+        sc = load_scenario("doorway_eval", agents=15, seed=seed)
+        assert np.hypot(*sc.goals.T).min() >= 1.0
+        assert np.all(sc.goals[:, 1] > 0) and np.all(sc.starts[:, 1] < 0)
+        _, _, old = gen_doorway(15.0, 15, np.random.default_rng(seed), 0.2,
+                                door_clearance=0.0)
+        near_before += bool(np.hypot(*old.T).min() < 1.0)
+    assert near_before >= 2
 
 
 @pytest.mark.parametrize("n", [8, 12, 16, 7])

@@ -30,6 +30,7 @@ from .observation import (
     neighbour_graph,
     runtime_pad,
 )
+from .shield import CollisionShield
 from .validation import check_beam_count, check_nan_fraction
 
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
@@ -75,7 +76,8 @@ class LocalNavigator:
                  goal_tolerance: float, stale_timeout_s: float, use_neighbours: bool = True,
                  goal_hysteresis: float = 0.0, plan_goal_tolerance: float = math.inf,
                  max_nan_fraction: float = 1.0, max_plan_distance: float = math.inf,
-                 v_max: float | None = None, w_max: float | None = None) -> None:
+                 v_max: float | None = None, w_max: float | None = None,
+                 shield: CollisionShield | None = None) -> None:
         self.n, self.policy, self.cfg, self.variant = n, policy, cfg, variant
         self.names = input_names(variant)
         self.goal_tolerance = float(goal_tolerance)
@@ -104,6 +106,8 @@ class LocalNavigator:
         self.point_velocities = [np.zeros((0, 2))] * n  # their velocities, world
         self._raw: dict[int, tuple[np.ndarray, tuple]] = {}   # scans not yet resampled
         self.counts: Counter[Status] = Counter()
+        self.shield = shield                  # None: the policy's commands go out unlimited
+        self.shielded = 0                     # commands the shield slowed down so far
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -299,6 +303,13 @@ class LocalNavigator:
                 good = np.isfinite(actions).all(axis=1)
                 cmd = np.clip(action_to_command(actions, self.cfg), self._lo, self._hi)
                 cmds[ready] = np.where(good[:, None], cmd, 0.0)
+                if self.shield is not None:
+                    # after observe(): frames[:, -1] is each robot's scan of this step
+                    rows = np.asarray([robots[j] for j in ready], dtype=np.int64)
+                    cmds[ready], slowed = self.shield.limit(
+                        cmds[ready], self.history.frames[rows, -1],
+                        self.resampler.model_angles(), self.cfg.range_max)
+                    self.shielded += int(slowed.sum())
                 for row in np.flatnonzero(~good):
                     status[ready[row]] = Status.BAD_OUTPUT
         self.counts.update(status)

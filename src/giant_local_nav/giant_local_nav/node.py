@@ -107,9 +107,12 @@ class LocalNavNode(Node):
             "max_nan_fraction": lp.max_nan_fraction, "warn_throttle_s": lp.warn_throttle_s,
             "sync_inputs": lp.sync_inputs, "sync_timeout_s": lp.sync_timeout_s,
             "diagnostics_period_s": lp.diagnostics_period_s,
+            "safety.shield": lp.shield, "safety.shield_margin_m": lp.shield_margin_m,
+            "safety.shield_horizon_s": lp.shield_horizon_s,
             "frame_id": planner_defaults()["frame_id"],
             "observation.goal_distance_clip": lp.goal_distance_clip,
             "observation.max_neighbours": lp.max_neighbours,
+            "robot.radius": sp.robot.radius,
             "robot.v_max": sp.robot.v_max, "robot.w_max": sp.robot.w_max,
             "lidar.beams": sp.lidar.beams, "lidar.fov_deg": sp.lidar.fov_deg,
             "lidar.range_max": sp.lidar.range_max, "lidar.frames": sp.lidar.frames,
@@ -147,7 +150,8 @@ class LocalNavNode(Node):
             stale_timeout_s=lp.stale_timeout_s, goal_hysteresis=lp.goal_hysteresis_m,
             plan_goal_tolerance=lp.plan_goal_tolerance_m, max_nan_fraction=lp.max_nan_fraction,
             max_plan_distance=lp.max_plan_distance_m,
-            use_neighbours=lp.neighbour_source == "tracked_clusters")
+            use_neighbours=lp.neighbour_source == "tracked_clusters",
+            shield=lp.collision_shield(p["robot.radius"]))
         self.frame_id = str(p["frame_id"])      # goals and plans must be in it (the planner's)
         self.odom_frames = [""] * n             # tracked_clusters must be in the odometry's
         self.throttle = Throttle(lp.warn_throttle_s)

@@ -16,6 +16,8 @@ from typing import Any
 
 from giant_sim.params import ConfigError, config_dir, ros_parameters
 
+from .shield import CollisionShield
+
 NODE_NAME = "local_nav_node"
 
 VARIANTS = ("giant", "no_gp", "no_gnn")
@@ -46,6 +48,16 @@ class LocalNavParams:
     sync_inputs: bool
     sync_timeout_s: float
     diagnostics_period_s: float
+    shield: bool
+    shield_margin_m: float
+    shield_horizon_s: float
+
+    def collision_shield(self, radius: float) -> CollisionShield | None:
+        """The LiDAR collision shield for a robot of ``radius`` (None when switched off)."""
+        if not self.shield:
+            return None
+        return CollisionShield(radius=float(radius), margin=self.shield_margin_m,
+                               horizon_s=self.shield_horizon_s)
 
     def stop_distance(self, goal_tolerance: float) -> float:
         """Odometry distance to the goal at which a robot stops: the simulator's (true-centre)
@@ -91,6 +103,11 @@ class LocalNavParams:
         if not self.diagnostics_period_s > 0.0:
             raise ConfigError(f"diagnostics_period_s must be > 0, got "
                               f"{self.diagnostics_period_s}")
+        if not self.shield_margin_m >= 0.0:
+            raise ConfigError(f"safety.shield_margin_m must be >= 0, got {self.shield_margin_m}")
+        if not self.shield_horizon_s > 0.0:
+            raise ConfigError(f"safety.shield_horizon_s must be > 0, got "
+                              f"{self.shield_horizon_s}")
 
 
 def check_variant(variant: str) -> str:
@@ -128,6 +145,8 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
         "plan_goal_tolerance_m": float, "max_plan_distance_m": float,
         "max_nan_fraction": float, "warn_throttle_s": float,
         "sync_inputs": boolean, "sync_timeout_s": float, "diagnostics_period_s": float,
+        "safety.shield": boolean, "safety.shield_margin_m": float,
+        "safety.shield_horizon_s": float,
     }
     kwargs: dict[str, Any] = {}
     for name, typ in names.items():

@@ -144,16 +144,27 @@ def gen_plus(size: float, n: int, rng: np.random.Generator, radius: float, *,
 
 
 def gen_doorway(size: float, n: int, rng: np.random.Generator, radius: float, *,
-                room_depth_frac: float = 0.4, door_width: float = 0.8) -> Layout:
-    """A ``size`` x 0.4 ``size`` room whose only exit is a door twice the robot diameter wide."""
+                room_depth_frac: float = 0.4, door_width: float = 0.8,
+                door_clearance: float = 1.0) -> Layout:
+    """A ``size`` x 0.4 ``size`` room whose only exit is a door twice the robot diameter wide.
+
+    Goals lie at least ``door_clearance`` from the door's centre: a robot parked on a goal
+    just outside the door (0.4 m away, say) would seal the only exit, and every robot still
+    in the room would be stuck by the layout, whatever its policy (3 of the 20 doorway_eval
+    episodes with 5 robots had a goal within 1 m of the door before this rule).
+    """
     h, D, dw = size / 2, room_depth_frac * size, door_width / 2
     geom = StaticGeometry(bounds=(-h, -D, h, D))
     geom.add_segments(box_walls(-h, -D, h, D))
     geom.add_segments(np.array([[-h, 0.0, -dw, 0.0], [dw, 0.0, h, 0.0]]))
     starts = _sample_points(n, lambda k: np.column_stack(
         [rng.uniform(-h, h, k), rng.uniform(-D, 0.0, k)]), geom, rng, radius, "starts")
-    goals = _sample_points(n, lambda k: np.column_stack(
-        [rng.uniform(-h, h, k), rng.uniform(0.0, D, k)]), geom, rng, radius, "goals")
+
+    def goal_sampler(k: int) -> np.ndarray:
+        pts = np.column_stack([rng.uniform(-h, h, k), rng.uniform(0.0, D, k)])
+        return pts[np.hypot(pts[:, 0], pts[:, 1]) >= door_clearance]
+
+    goals = _sample_points(n, goal_sampler, geom, rng, radius, "goals")
     return geom, np.column_stack([starts, np.full(n, math.pi / 2)]), goals
 
 

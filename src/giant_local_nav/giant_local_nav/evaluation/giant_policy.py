@@ -20,12 +20,19 @@ from ..policy_api import EpisodeContext, StepInput
 
 
 class GiantPolicy:
-    """``variant`` in giant / no_gp / no_gnn; ``model`` a path or None for the shipped one."""
+    """``variant`` in giant / no_gp / no_gnn; ``model`` a path or None for the shipped one;
+    ``shield``: apply local_nav.yaml's collision shield (as the node does) or not."""
 
     def __init__(self, variant: str = "giant", model: str | Path | None = None,
-                 threads: int = 1) -> None:
+                 threads: int = 1, *, shield: bool = True, name: str | None = None) -> None:
         self.variant = variant
-        self.name = {"giant": "giant", "no_gp": "giant-no-gp", "no_gnn": "giant-no-gnn"}[variant]
+        self.name = name or {"giant": "giant", "no_gp": "giant-no-gp",
+                             "no_gnn": "giant-no-gnn"}[variant]
+        lp = local_nav_params()
+        self.use_shield = shield and lp.shield
+        # what a stored result depends on besides the model (runner.model_fingerprint)
+        self.settings = (f"shield={lp.shield_margin_m:g}m/{lp.shield_horizon_s:g}s"
+                         if self.use_shield else "shield=off")
         self.cfg = ObservationConfig.default()
         self.path = resolve_model(model, variant)
         self.onnx = OnnxPolicy(self.path, self.cfg, variant, threads=threads)
@@ -40,7 +47,9 @@ class GiantPolicy:
                                   goal_tolerance=lp.stop_distance(context.goal_tolerance),
                                   stale_timeout_s=lp.stale_timeout_s,
                                   goal_hysteresis=lp.goal_hysteresis_m,
-                                  v_max=context.robot.v_max, w_max=context.robot.w_max)
+                                  v_max=context.robot.v_max, w_max=context.robot.w_max,
+                                  shield=(lp.collision_shield(context.robot.radius)
+                                          if self.use_shield else None))
         self.geometry = sim_scan_geometry(context.lidar)
         self._goals = np.full((context.n_robots, 2), np.nan)    # last goal given to nav
         self._plans: list[np.ndarray | None] = [None] * context.n_robots

@@ -129,10 +129,16 @@ def replan_settings() -> tuple[float, float]:
 
 
 def protocol() -> str:
-    """The episode rules a stored result depends on besides the model: how robots replan and
-    how their running target follows the path (a table cell is reused only under the same)."""
+    """The episode rules a stored result depends on besides the model: which paths the planner
+    draws (its planner.yaml parameters, but the planning-time budget, which evaluation turns
+    off), how robots replan and how their running target follows the path (a table cell is
+    reused only under the same)."""
     distance, interval = replan_settings()
-    return (f"replan={distance:g}m/{interval:g}s;path_window="
+    plan = asdict(evaluation_planner().params)
+    plan.pop("max_planning_time")
+    shape = ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in sorted(plan.items()))
+    return (f"plan={shape};replan={distance:g}m/{interval:g}s;path_window="
             f"{shared_params().episode.path_window}")
 
 

@@ -6,9 +6,15 @@ from pathlib import Path
 
 from ..policy_api import Policy
 
-GIANT_VARIANTS = {"giant": "giant", "giant-no-gp": "no_gp", "giant-no-gnn": "no_gnn"}
-METHODS = ("giant", "giant-no-gp", "giant-no-gnn", "nh-orca", "drl-nav", "ga3c-cadrl")
+GIANT_VARIANTS = {"giant": "giant", "giant-no-gp": "no_gp", "giant-no-gnn": "no_gnn",
+                  "giant-no-shield": "giant"}
+NO_SHIELD = ("giant-no-shield",)
+"""The full model with the LiDAR collision shield (``shield``) switched off: what the policy
+alone does, to measure what the shield adds."""
+METHODS = ("giant", "giant-no-gp", "giant-no-gnn", "giant-no-shield", "nh-orca", "drl-nav",
+           "ga3c-cadrl")
 DEFAULT_NEIGHBOURS = {"giant": "tracker", "giant-no-gp": "tracker", "giant-no-gnn": "tracker",
+                      "giant-no-shield": "tracker",
                       "nh-orca": "truth", "drl-nav": "truth", "ga3c-cadrl": "truth"}
 """GIANT perceives neighbours with its own LiDAR tracker, as in the paper; the baselines get
 ground truth with the paper's noise (NH-ORCA, GA3C-CADRL) or need none (DRL-Nav)."""
@@ -19,7 +25,8 @@ def make_policy(method: str, model: str | Path | None = None) -> Policy:
     if method in GIANT_VARIANTS:
         from .giant_policy import GiantPolicy
 
-        return GiantPolicy(GIANT_VARIANTS[method], model)
+        return GiantPolicy(GIANT_VARIANTS[method], model, name=method,
+                           shield=method not in NO_SHIELD)
     if method == "drl-nav":
         from ..baselines.drl_nav import DrlNavPolicy
 

@@ -118,13 +118,15 @@ def unavailable(method: str, model: str | None = None) -> str | None:
 
 def model_fingerprint(method: str, model: str | None = None) -> str:
     """SHA-256 (first 16 hex digits) of the method's model file ("" when it has none) and the
-    harness protocol (``harness.protocol``): a cell stored with another model, or under other
-    replanning / path-tracking rules, must not be reused."""
+    harness protocol (``harness.protocol``) and the method's own settings: a cell stored with
+    another model, under other replanning / path-tracking rules or with the shield set
+    otherwise, must not be reused."""
     policy = make_policy(method, model)
     path = getattr(policy, "path", None)
     digest = ("" if path is None or not Path(path).is_file()
               else hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16])
-    return f"{digest}|{protocol()}"
+    settings = getattr(policy, "settings", "")          # e.g. GIANT's collision shield
+    return f"{digest}|{protocol()}" + (f";{settings}" if settings else "")
 
 
 def cell_fingerprint(method_fingerprint: str, cell: Cell, seed: int) -> str:
