@@ -66,7 +66,9 @@ class Feeder:
                                  lambda m: self.cmds.append((m.linear.x, m.angular.z)), 10)
         self.scans_sent = 0
 
-    def tick(self, odom: bool = True, bad_scan: bool = False) -> None:
+    def tick(self, odom: bool = True, bad_scan: bool = False,
+             wall: float | None = None) -> None:
+        """One scan (+ odom, clusters); ``wall``: a wall that far ahead across the front."""
         stamp = self.node.get_clock().now().to_msg()
         if odom:
             o = Odometry()
@@ -83,6 +85,10 @@ class Feeder:
         r = np.full(360, np.inf, dtype=np.float32)
         r[100:140] = 2.0
         r[200] = np.nan
+        if wall is not None:
+            a = s.angle_min + s.angle_increment * np.arange(360)
+            front = np.cos(a) > 0.5
+            r[front] = wall / np.cos(a[front])
         s.ranges = r.tolist()
         if bad_scan:
             s.angle_increment = 0.0
@@ -156,6 +162,44 @@ def test_round_trip_two_robots(model_path, tmp_path) -> None:
             assert proc.poll() is None, log.read_text()
         text = log.read_text()
         assert "stopped (stale_odom)" in text and "rejected message" in text
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+def test_collision_shield_holds_a_robot_at_a_wall(model_path, tmp_path) -> None:
+    """A wall 0.22 m ahead (inside robot.radius + safety.shield_margin_m): whatever the
+    policy asks, no forward speed goes out, and /diagnostics counts the slowed commands."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    tag = f"{os.getpid()}_{int(time.time() * 1e3) % 100000}"
+    a = f"lnav_w_{tag}"
+    rclpy.init()
+    node = rclpy.create_node(f"test_local_nav_wall_{tag}")
+    try:
+        fa = Feeder(node, a)
+        slowed: list[int] = []
+
+        def on_diag(msg: DiagnosticArray) -> None:
+            for st in msg.status:
+                values = {kv.key: kv.value for kv in st.values}
+                if values.get("robot") == a:
+                    slowed.append(int(values["shield_slowed"]))
+
+        node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+        log = tmp_path / "local_nav.log"
+        with node_process("local_nav_node", "--ros-args", "-p", f"model:={model_path}",
+                          "-p", f"robot_namespaces:=['{a}']", "-p", "diagnostics_period_s:=0.2",
+                          log=log) as proc:
+            assert spin_until(node, lambda: node.count_subscribers(f"/{a}/scan") > 0, 30.0,
+                              proc), log.read_text()
+            fa.send_goal(5.0)
+            _run(node, [fa], 2.0, proc, **{a: {"wall": 0.22}})
+            spin_until(node, lambda: False, timeout=0.5, proc=proc)
+            moving = [c for c in fa.cmds if c != (0.0, 0.0)]
+            assert moving, log.read_text()                    # the robot is not just stopped
+            assert all(v == 0.0 for v, _ in fa.cmds), fa.cmds
+            assert slowed and slowed[-1] > 0, slowed
     finally:
         node.destroy_node()
         rclpy.shutdown()

@@ -125,13 +125,14 @@ def test_navigator_applies_the_configured_shield():
     assert shield is not None                    # on by default (local_nav.yaml safety.shield)
     free = _nav(shield, 3.0)
     cmds, status = free.step([0], 0.05)
-    assert status == [Status.OK] and cmds[0, 0] == pytest.approx(CFG.v_max) and free.shielded == 0
+    assert status == [Status.OK] and cmds[0, 0] == pytest.approx(CFG.v_max)
+    assert free.shielded.tolist() == [0]
     near = _nav(shield, 0.35)
     cmds, status = near.step([0], 0.05)
     best = max(s for s in shield.speed_scales
                if 0.35 - s * CFG.v_max * shield.horizon_s >= R + shield.margin)
     assert 0.0 < best < 1.0
     assert status == [Status.OK] and cmds[0, 0] == pytest.approx(best * CFG.v_max)
-    assert near.shielded == 1
+    assert near.shielded.tolist() == [1]
     off = _nav(None, 0.35)
     assert off.step([0], 0.05)[0][0, 0] == pytest.approx(CFG.v_max)

@@ -1,5 +1,7 @@
 """Every scenario lays out validly, reproducibly, and bad scenario input is a clear error."""
 
+import copy
+
 import numpy as np
 import pytest
 from giant_sim.geometry import clearance
@@ -7,6 +9,7 @@ from giant_sim.params import shared_params
 from giant_sim.scenarios import (
     ScenarioError,
     gen_doorway,
+    gen_hallway,
     load_scenario,
     scenario_names,
     unreachable,
@@ -74,6 +77,31 @@ def test_doorway_goals_leave_the_door_free():
                                 door_clearance=0.0)
         near_before += bool(np.hypot(*old.T).min() < 1.0)
     assert near_before >= 2
+
+
+@pytest.mark.parametrize("n", [8, 12, 16])
+def test_corridor_goals_stay_reachable_in_any_order_of_arrival(n):
+    """Worst case for each robot: every other robot has already arrived (and stays there as
+    an obstacle). Its goal must still be reachable from the middle of the corridor. The
+    three-lane layout, which this replaced, fails it."""
+    def walled_off(lanes: int | None) -> list[int]:
+        if lanes is None:
+            sc = load_scenario("corridor_eval", agents=n)
+            geom, goals = sc.geometry, sc.goals
+        else:
+            geom, _, goals = gen_hallway(15.0, n, np.random.default_rng(0), R, width=2.5,
+                                         lanes=lanes)
+        bad = []
+        for i in range(n):
+            g = copy.deepcopy(geom)
+            others = np.delete(goals, i, axis=0)
+            g.add_discs(np.column_stack([others, np.full(n - 1, R)]))
+            if unreachable(g, np.zeros((1, 2)), goals[i:i + 1], R):
+                bad.append(i)
+        return bad
+
+    assert walled_off(None) == []
+    assert walled_off(3)                       # three lanes: some goal behind a parked column
 
 
 @pytest.mark.parametrize("n", [8, 12, 16, 7])

@@ -107,7 +107,7 @@ class LocalNavigator:
         self._raw: dict[int, tuple[np.ndarray, tuple]] = {}   # scans not yet resampled
         self.counts: Counter[Status] = Counter()
         self.shield = shield                  # None: the policy's commands go out unlimited
-        self.shielded = 0                     # commands the shield slowed down so far
+        self.shielded = np.zeros(n, dtype=np.int64)   # commands the shield slowed, per robot
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -309,7 +309,7 @@ class LocalNavigator:
                     cmds[ready], slowed = self.shield.limit(
                         cmds[ready], self.history.frames[rows, -1],
                         self.resampler.model_angles(), self.cfg.range_max)
-                    self.shielded += int(slowed.sum())
+                    np.add.at(self.shielded, rows[slowed], 1)
                 for row in np.flatnonzero(~good):
                     status[ready[row]] = Status.BAD_OUTPUT
         self.counts.update(status)

@@ -7,7 +7,9 @@ policy failure; ``message`` is the controller's status (``ok``, ``no_plan``, ...
 say what the robot has received and which of its topics are matched over DDS; the bringup
 runner starts an episode only once :func:`unready_reason` is empty for every robot, which
 is its readiness signal for the whole chain (sim -> planner -> local_nav, tracker ->
-local_nav, local_nav -> sim). Viewers such as rqt_robot_monitor show the same messages.
+local_nav, local_nav -> sim). ``shield_slowed`` counts the robot's commands that the LiDAR collision
+shield (``shield``) slowed down: a robot whose count keeps rising is pressing against
+something. Viewers such as rqt_robot_monitor show the same messages.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ class RobotDiagnostics:
     scan_publishers: int
     clusters_publishers: int | None   # None: neighbours not used
     cmd_vel_subscribers: int
+    shield_slowed: int = 0   # commands the collision shield slowed down so far
 
 
 def to_msg(robots: list[RobotDiagnostics], stamp=None) -> DiagnosticArray:
@@ -47,7 +50,8 @@ def to_msg(robots: list[RobotDiagnostics], stamp=None) -> DiagnosticArray:
                   "odom": str(r.odom).lower(), "scan_publishers": str(r.scan_publishers),
                   "clusters_publishers": ("unused" if r.clusters_publishers is None
                                           else str(r.clusters_publishers)),
-                  "cmd_vel_subscribers": str(r.cmd_vel_subscribers)}
+                  "cmd_vel_subscribers": str(r.cmd_vel_subscribers),
+                  "shield_slowed": str(r.shield_slowed)}
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg.status.append(st)
     return msg

@@ -365,7 +365,8 @@ class LocalNavNode(Node):
                 odom=not np.isnan(nav.odom_time[i]),
                 scan_publishers=self.subs[i]["scan"].get_publisher_count(),
                 clusters_publishers=None if clusters is None else clusters.get_publisher_count(),
-                cmd_vel_subscribers=self.pubs[i].get_subscription_count()))
+                cmd_vel_subscribers=self.pubs[i].get_subscription_count(),
+                shield_slowed=int(nav.shielded[i])))
         self.diag_pub.publish(diagnostics.to_msg(out, self.get_clock().now().to_msg()))
 
     def stop_all(self) -> None:

@@ -196,15 +196,19 @@ def gen_room(size: float, n: int, rng: np.random.Generator, radius: float, *,
 
 def gen_hallway(size: float, n: int, rng: np.random.Generator, radius: float, *,
                 width: float = 2.5, end_margin: float = 0.6, spacing: float = 0.7,
-                lanes: int = 3) -> Layout:
+                lanes: int = 2) -> Layout:
     """A ``size`` x ``width`` corridor; robots start at both ends and swap ends.
 
     Each end holds the robots in columns of ``lanes`` (column 0 nearest the end wall). A robot
     of column c goes to column C - 1 - c at the other end (C: its end's column count), same
-    lane: the front robots, which arrive first, take the deepest goals. With mirrored columns
-    the robots that arrived first (and stop there) would wall off the goals behind them --
-    0.45 m between two stopped 0.4 m robots, 0.2 m to the wall -- and every robot of a back
-    column would be stuck by the layout, not by its policy.
+    lane: the front robots, which usually arrive first, take the deepest goals.
+
+    Why two lanes in the 2.5 m corridor: robots that arrived stop and stay, so every goal
+    must stay reachable whatever the order of arrival. Three lanes 0.8 m apart leave 0.4 m
+    between two parked robots (and 0.25 m to the wall): one parked column walls off the goals
+    behind it, and in ``corridor_eval`` with 12 robots a back robot that overtook the front
+    ones did so in most episodes (two robots stuck per episode, whatever the policy). Two
+    lanes leave 1.2 m down the middle and a 0.3 m sideways slot between parked lane-mates.
     """
     h, w = size / 2, width / 2
     geom = StaticGeometry(bounds=(-h, -w, h, w))
