@@ -136,3 +136,28 @@ def test_navigator_applies_the_configured_shield():
     assert near.shielded.tolist() == [1]
     off = _nav(None, 0.35)
     assert off.step([0], 0.05)[0][0, 0] == pytest.approx(CFG.v_max)
+
+
+def test_near_return_shortcut_equals_checking_every_return():
+    """``limit`` only measures returns within reach of the sweep; a brute-force check of
+    every return against every sweep point gives the same commands on random scans."""
+    shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        b = 16
+        r = rng.uniform(0.2, 4.0, (b, CFG.beams))
+        r[rng.random(r.shape) < 0.2] = np.inf
+        cmds = np.column_stack([rng.uniform(0, 1, b), rng.uniform(-1, 1, b)])
+        got, _ = shield.limit(cmds, r, ANGLES, CFG.range_max)
+        hit = np.isfinite(r) & (r < CFG.range_max)
+        for i in range(b):
+            p = np.column_stack([r[i, hit[i]] * np.cos(ANGLES[hit[i]]),
+                                 r[i, hit[i]] * np.sin(ANGLES[hit[i]])])
+            need = min(R + 0.03, np.hypot(*p.T).min()) if len(p) else 0.0
+            sweep = shield.sweep(cmds[i:i + 1, 0], cmds[i:i + 1, 1])[0]       # (S, K, 2)
+            best = 0.0
+            for s, pts in zip(shield.speed_scales, sweep, strict=True):
+                if not len(p) or np.linalg.norm(pts[:, None] - p[None], axis=-1).min() >= need:
+                    best = s
+                    break
+            assert got[i, 0] == pytest.approx(best * cmds[i, 0], abs=1e-12), i

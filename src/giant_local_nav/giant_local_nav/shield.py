@@ -71,21 +71,30 @@ class CollisionShield:
         """
         cmds = np.asarray(cmds, dtype=np.float64).reshape(-1, 2)
         out = cmds.copy()
+        slowed = np.zeros(len(cmds), dtype=bool)
         if not len(cmds):
-            return out, np.zeros(0, dtype=bool)
+            return out, slowed
         r = np.asarray(ranges, dtype=np.float64).reshape(len(cmds), -1)
         hit = np.isfinite(r) & (r < range_max)
-        pts = np.stack([r * np.cos(angles), r * np.sin(angles)], axis=-1)       # (B, n, 2)
-        pts = np.where(hit[..., None], pts, np.inf)
-        now = np.where(hit, r, np.inf).min(axis=1)                               # (B,)
-        need = np.minimum(self.radius + self.margin, now)                        # (B,)
-        pos = self.sweep(out[:, 0], out[:, 1])                                   # (B, S, K, 2)
-        d = np.linalg.norm(pos[:, :, :, None, :] - pts[:, None, None, :, :], axis=-1)
-        with np.errstate(invalid="ignore"):
-            clear = np.nan_to_num(d, nan=np.inf).min(axis=(2, 3))                # (B, S)
+        keep = self.radius + self.margin
+        # A return farther than keep + the arc length v * horizon cannot be reached by any
+        # sweep point (each lies within v * horizon of the start): only the near ones count.
+        near = hit & (r < (keep + np.abs(out[:, 0]) * self.horizon_s)[:, None])
+        rows = np.flatnonzero(near.any(axis=1))
+        if not len(rows):
+            return out, slowed
+        now = np.where(hit[rows], r[rows], np.inf).min(axis=1)                   # (R,)
+        need = np.minimum(keep, now)                                             # (R,)
+        b, j = np.nonzero(near[rows])                                            # (M,)
+        pts = np.column_stack([r[rows][b, j] * np.cos(angles[j]),
+                               r[rows][b, j] * np.sin(angles[j])])               # (M, 2)
+        pos = self.sweep(out[rows, 0], out[rows, 1])                             # (R, S, K, 2)
+        d = np.linalg.norm(pos[b] - pts[:, None, None, :], axis=-1).min(axis=2)  # (M, S)
+        clear = np.full((len(rows), len(self.speed_scales)), np.inf)
+        np.minimum.at(clear, b, d)
         ok = clear >= need[:, None] - 1e-9
         ok[:, -1] = True                                                         # v = 0
-        first = np.argmax(ok, axis=1)
-        scale = np.asarray(self.speed_scales)[first]
-        out[:, 0] *= scale
-        return out, scale < 1.0
+        scale = np.asarray(self.speed_scales)[np.argmax(ok, axis=1)]
+        out[rows, 0] *= scale
+        slowed[rows] = scale < 1.0
+        return out, slowed

@@ -2,9 +2,10 @@
 
 What is timed is exactly the node's control cycle without ROS (``LocalNavigator``): every
 robot's scan is resampled into its history, then one ``step`` builds the batched
-observation (running target on the path, neighbour graph, o_z/o_g/o_v) and runs the policy
-once. Inputs come from the simulator: 40 robots of ``random_eval`` with their noisy scans
-(no return as +inf, as on the ROS topic), straight-line paths at the public code's 0.35 m
+observation (running target on the path, neighbour graph, o_z/o_g/o_v), runs the policy
+once and passes the commands through the collision shield (local_nav.yaml ``safety``).
+Inputs come from the simulator: 40 robots of ``random_eval`` with their noisy scans (no
+return as +inf, as on the ROS topic), straight-line paths at the public code's 0.35 m
 spacing to their goals and ground-truth neighbours. onnxruntime gets one intra-op thread
 (the targets are for one core: <= 0.5 ms per robot alone, <= 2 ms for 40 batched).
 
@@ -78,7 +79,8 @@ def run() -> dict:
         policy, model = _policy(cfg, Path(tmp))
         nav = LocalNavigator(ROBOTS, policy, cfg, "giant",
                              goal_tolerance=sp.episode.goal_tolerance,
-                             stale_timeout_s=lp.stale_timeout_s)
+                             stale_timeout_s=lp.stale_timeout_s,
+                             shield=lp.collision_shield(sp.robot.radius))   # as the node
         for i in range(ROBOTS):
             nav.set_odom(i, obs.poses[i], obs.velocities[i], 0.0)
             nav.set_goal(i, world.goals[i])
@@ -99,4 +101,5 @@ def run() -> dict:
     return {"policy": {"single_ms": round(single, 4), "batch40_ms": round(batch, 4),
                        "batch40_per_robot_ms": round(batch / ROBOTS, 4),
                        "mean_neighbours": round(neighbours, 2), "onnx_threads": 1,
+                       "shield": nav.shield is not None,
                        "model": model}}

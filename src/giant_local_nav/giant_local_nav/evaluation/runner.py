@@ -224,13 +224,17 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
                      EpisodeSpec(cell.scenario, cell.agents, s, cell.neighbours, noise))
                  for s in todo]
     gif_agents: dict[str, int] = {}
+    gif_prints: dict[str, str] = {}
     if gif and "giant" in methods and "giant" not in skipped:
         for scenario, counts in paper()["grid"].items():
-            if not (out / f"{scenario}.gif").exists():
-                gif_agents[scenario] = counts[len(counts) // 2]
+            agents = counts[len(counts) // 2]
+            cell = Cell("giant", scenario, agents, neighbours_for["giant"])
+            fp = cell_prints.get(cell.key) or cell_fingerprint(prints["giant"], cell, seed)
+            # a GIF is redrawn when the model, the rules or the layout changed, like a cell
+            if _gif_print(out, scenario) != fp:
+                gif_agents[scenario], gif_prints[scenario] = agents, fp
                 jobs.append(Job(f"gif:{scenario}", "giant", None, EpisodeSpec(
-                    scenario, gif_agents[scenario], seed, neighbours_for["giant"], noise),
-                    record=True))
+                    scenario, agents, seed, neighbours_for["giant"], noise), record=True))
 
     def publish() -> list[dict]:
         ordered = sorted(rows, key=lambda r: order.get(Cell.of(r).key, len(order)))
@@ -254,6 +258,7 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
                 continue
             if key.startswith("gif:"):
                 _render(out, key[4:], gif_agents[key[4:]], r)
+                write_json(out / f"{key[4:]}.gif.json", {"fingerprint": gif_prints[key[4:]]})
                 continue
             cell, done = by_key[key], partial[key]
             done.append(r)
@@ -271,6 +276,16 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
     say(f"table of {len(rows)} cells; {len(jobs)} episodes run in "
         f"{time.perf_counter() - t0:.0f} s -> {out / 'table.md'}")
     return ordered, problems
+
+
+def _gif_print(out: Path, scenario: str) -> str | None:
+    """The fingerprint a scenario's GIF was drawn under (None: no GIF, or one without)."""
+    if not (out / f"{scenario}.gif").exists():
+        return None
+    try:
+        return json.loads((out / f"{scenario}.gif.json").read_text()).get("fingerprint")
+    except (FileNotFoundError, json.JSONDecodeError, AttributeError):
+        return None
 
 
 def _load_partial(path: Path, seed: int, noise: str, fingerprint: str,
