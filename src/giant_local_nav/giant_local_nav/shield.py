@@ -74,24 +74,26 @@ class CollisionShield:
         slowed = np.zeros(len(cmds), dtype=bool)
         if not len(cmds):
             return out, slowed
-        r = np.asarray(ranges, dtype=np.float64).reshape(len(cmds), -1)
-        hit = np.isfinite(r) & (r < range_max)
+        r = np.asarray(ranges).reshape(len(cmds), -1)       # float32 from the history is fine
         keep = self.radius + self.margin
         # A return farther than keep + the arc length v * horizon cannot be reached by any
         # sweep point (each lies within v * horizon of the start): only the near ones count.
-        near = hit & (r < (keep + np.abs(out[:, 0]) * self.horizon_s)[:, None])
+        # NaN and +inf compare False: no return.
+        reach = np.minimum(keep + np.abs(out[:, 0]) * self.horizon_s, range_max)
+        near = (r < reach[:, None]) & (r >= 0.0)
         rows = np.flatnonzero(near.any(axis=1))
         if not len(rows):
             return out, slowed
-        now = np.where(hit[rows], r[rows], np.inf).min(axis=1)                   # (R,)
+        rr = r[rows].astype(np.float64)                                         # (R, n)
+        now = np.where((rr < range_max) & (rr >= 0.0), rr, np.inf).min(axis=1)  # (R,)
         need = np.minimum(keep, now)                                             # (R,)
         b, j = np.nonzero(near[rows])                                            # (M,)
-        pts = np.column_stack([r[rows][b, j] * np.cos(angles[j]),
-                               r[rows][b, j] * np.sin(angles[j])])               # (M, 2)
+        pts = np.column_stack([rr[b, j] * np.cos(angles[j]),
+                               rr[b, j] * np.sin(angles[j])])                    # (M, 2)
         pos = self.sweep(out[rows, 0], out[rows, 1])                             # (R, S, K, 2)
         d = np.linalg.norm(pos[b] - pts[:, None, None, :], axis=-1).min(axis=2)  # (M, S)
-        clear = np.full((len(rows), len(self.speed_scales)), np.inf)
-        np.minimum.at(clear, b, d)
+        starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])    # b is sorted: one run a row
+        clear = np.minimum.reduceat(d, starts, axis=0)                           # (R, S)
         ok = clear >= need[:, None] - 1e-9
         ok[:, -1] = True                                                         # v = 0
         scale = np.asarray(self.speed_scales)[np.argmax(ok, axis=1)]
