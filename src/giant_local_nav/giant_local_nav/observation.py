@@ -241,10 +241,13 @@ class ScanResampler:
         self.cfg = cfg
         self._a0, self._inc, self._full = beam_layout(cfg.lidar)
         self._plans: dict[tuple[int, float, float], _ResamplePlan] = {}
+        # computed once: the collision shield asks for them on every control step
+        self._angles = self._a0 + self._inc * np.arange(cfg.beams)
+        self._angles.flags.writeable = False
 
     def model_angles(self) -> np.ndarray:
-        """Model beam angles relative to the heading (the simulator's layout)."""
-        return self._a0 + self._inc * np.arange(self.cfg.beams)
+        """Model beam angles relative to the heading (the simulator's layout; read-only)."""
+        return self._angles
 
     def _plan(self, n: int, angle_min: float, increment: float) -> _ResamplePlan:
         key = (n, angle_min, increment)
