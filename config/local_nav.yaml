@@ -42,3 +42,19 @@ local_nav_node:
                                 # within shield_margin_m of a scan return; turning is never limited
       shield_margin_m: 0.03     # m between body and returns (3 x the sim's LiDAR noise at 0.3 m)
       shield_horizon_s: 0.2     # s of commanded motion that must stay clear (two control periods)
+      shield_previous_scan: true  # also check the previous scan's returns, moved by odometry's
+                                # twist: 120 beams are 3 deg apart and a door jamb seen at a grazing
+                                # angle can fall between the beams of one scan
+      shield_edge_extension_m: 0.2  # m a wall may run on, unseen, past its last return toward the
+                                # next beam (its end -- a jamb -- is rarely hit); 0 = returns only
+    recovery:                   # deadlock recovery (giant_local_nav.recovery): a robot the shield has
+                                # held still for its patience turns to the most open rear direction,
+                                # drives away and waits, so the other robot can pass; needs the shield
+      enabled: true
+      patience_s: [2.0, 5.0]    # s blocked before recovering, drawn uniformly per robot and time
+                                # (two robots blocking each other must not give up together)
+      retreat_speed: 0.3        # m/s driving away (still shielded)
+      retreat_s: 1.5            # s driving away (0.45 m)
+      wait_s: [0.0, 1.5]        # s standing still afterwards, drawn uniformly
+      seed: -1                  # draws' seed; -1 = fresh OS entropy (robots in separate processes
+                                # must not draw alike); the evaluation uses the episode seed

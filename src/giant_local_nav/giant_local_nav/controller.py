@@ -30,7 +30,8 @@ from .observation import (
     neighbour_graph,
     runtime_pad,
 )
-from .shield import CollisionShield
+from .recovery import DeadlockRecovery
+from .shield import CollisionShield, unicycle_motion
 from .validation import check_beam_count, check_nan_fraction
 
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
@@ -77,7 +78,8 @@ class LocalNavigator:
                  goal_hysteresis: float = 0.0, plan_goal_tolerance: float = math.inf,
                  max_nan_fraction: float = 1.0, max_plan_distance: float = math.inf,
                  v_max: float | None = None, w_max: float | None = None,
-                 shield: CollisionShield | None = None) -> None:
+                 shield: CollisionShield | None = None,
+                 recovery: DeadlockRecovery | None = None) -> None:
         self.n, self.policy, self.cfg, self.variant = n, policy, cfg, variant
         self.names = input_names(variant)
         self.goal_tolerance = float(goal_tolerance)
@@ -95,6 +97,7 @@ class LocalNavigator:
         self.resampler = ScanResampler(cfg)
         self.history = ScanHistory(n, cfg)
         self.scan_time = np.full(n, np.nan)
+        self.prev_scan_time = np.full(n, np.nan)      # the scan before the latest one
         self.odom_time = np.full(n, np.nan)
         self.neighbours_time = np.full(n, np.nan)
         self.poses = np.zeros((n, 3))
@@ -108,6 +111,10 @@ class LocalNavigator:
         self.counts: Counter[Status] = Counter()
         self.shield = shield                  # None: the policy's commands go out unlimited
         self.shielded = np.zeros(n, dtype=np.int64)   # commands the shield slowed, per robot
+        if recovery is not None and (shield is None or recovery.n != n):
+            raise ValueError("deadlock recovery needs the collision shield (it acts on what "
+                             f"the shield stops) and one slot per robot ({n})")
+        self.recovery = recovery              # None: a blocked robot waits for the policy
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -125,7 +132,7 @@ class LocalNavigator:
             self._push_scans()
         self._raw[i] = (r, (r.shape[-1], float(angle_min), float(angle_increment),
                             float(range_min), float(range_max)))
-        self.scan_time[i] = t
+        self.prev_scan_time[i], self.scan_time[i] = self.scan_time[i], t
 
     def _push_scans(self) -> None:
         """Resample the queued scans, grouped by geometry, into the histories."""
@@ -185,7 +192,7 @@ class LocalNavigator:
         instead of driving on an older value."""
         if what == "scan":
             self._raw.pop(i, None)
-            self.scan_time[i] = np.nan
+            self.scan_time[i] = self.prev_scan_time[i] = np.nan
         elif what == "odom":
             self.odom_time[i] = np.nan
         elif what == "plan":
@@ -304,16 +311,43 @@ class LocalNavigator:
                 cmd = np.clip(action_to_command(actions, self.cfg), self._lo, self._hi)
                 cmds[ready] = np.where(good[:, None], cmd, 0.0)
                 if self.shield is not None:
-                    # after observe(): frames[:, -1] is each robot's scan of this step
-                    rows = np.asarray([robots[j] for j in ready], dtype=np.int64)
-                    cmds[ready], slowed = self.shield.limit(
-                        cmds[ready], self.history.frames[rows, -1],
-                        self.resampler.model_angles(), self.cfg.range_max)
-                    np.add.at(self.shielded, rows[slowed], 1)
+                    cmds[ready] = self._safeguard(np.asarray([robots[j] for j in ready],
+                                                             dtype=np.int64), cmds[ready], now)
                 for row in np.flatnonzero(~good):
                     status[ready[row]] = Status.BAD_OUTPUT
+                    cmds[ready[row]] = 0.0
+        if self.recovery is not None:      # a robot that had to stop starts afresh
+            halted = [r for r, s in zip(robots, status, strict=True) if s is not Status.OK]
+            self.recovery.reset(np.asarray(halted, dtype=np.int64))
         self.counts.update(status)
         return cmds, status
+
+    def _safeguard(self, rows: np.ndarray, cmds: np.ndarray, now: float) -> np.ndarray:
+        """The shield's limit on the policy's commands of ``rows``, then the deadlock
+        recovery's commands (shielded too) for the robots it has taken over."""
+        assert self.shield is not None
+        # after observe(): frames[:, -1] is each robot's scan of this step
+        scans, angles = self.history.frames[rows, -1], self.resampler.model_angles()
+        previous = None
+        if self.shield.previous_scan and self.history.frames.shape[1] > 1:
+            # the previous frame moved by odometry's twist over the scan interval (unknown
+            # interval -> no motion: at start-up the history repeats the first scan)
+            dt = np.nan_to_num(self.scan_time[rows] - self.prev_scan_time[rows])
+            vel = self.velocities[rows]
+            previous = (self.history.frames[rows, -2],
+                        unicycle_motion(vel[:, 0], vel[:, 1], dt))
+        out, slowed = self.shield.limit(cmds, scans, angles, self.cfg.range_max, previous)
+        np.add.at(self.shielded, rows[slowed], 1)
+        if self.recovery is None:
+            return out
+        out = self.recovery.update(rows, now, cmds[:, 0], out, self.poses[rows, 2], scans,
+                                   angles, self.cfg.range_max, self.w_max)
+        act = self.recovery.active(rows)
+        if act.any():
+            prev = None if previous is None else (previous[0][act], previous[1][act])
+            out[act], _ = self.shield.limit(out[act], scans[act], angles, self.cfg.range_max,
+                                            prev)
+        return out
 
     @property
     def errors(self) -> int:

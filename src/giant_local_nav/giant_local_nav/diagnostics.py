@@ -9,7 +9,8 @@ runner starts an episode only once :func:`unready_reason` is empty for every rob
 is its readiness signal for the whole chain (sim -> planner -> local_nav, tracker ->
 local_nav, local_nav -> sim). ``shield_slowed`` counts the robot's commands that the LiDAR collision
 shield (``shield``) slowed down: a robot whose count keeps rising is pressing against
-something. Viewers such as rqt_robot_monitor show the same messages.
+something; ``recoveries`` and ``recovery_phase`` show the deadlock recovery (``recovery``)
+backing it off. Viewers such as rqt_robot_monitor show the same messages.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ class RobotDiagnostics:
     clusters_publishers: int | None   # None: neighbours not used
     cmd_vel_subscribers: int
     shield_slowed: int = 0   # commands the collision shield slowed down so far
+    recoveries: int = 0      # deadlock recoveries begun so far
+    recovering: str = ""     # the recovery phase now (normal, turn, retreat, wait); "" = off
 
 
 def to_msg(robots: list[RobotDiagnostics], stamp=None) -> DiagnosticArray:
@@ -51,7 +54,9 @@ def to_msg(robots: list[RobotDiagnostics], stamp=None) -> DiagnosticArray:
                   "clusters_publishers": ("unused" if r.clusters_publishers is None
                                           else str(r.clusters_publishers)),
                   "cmd_vel_subscribers": str(r.cmd_vel_subscribers),
-                  "shield_slowed": str(r.shield_slowed)}
+                  "shield_slowed": str(r.shield_slowed),
+                  "recoveries": str(r.recoveries),
+                  "recovery_phase": r.recovering or "off"}
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         msg.status.append(st)
     return msg

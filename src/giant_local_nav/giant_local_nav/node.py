@@ -43,6 +43,7 @@ from .models import ModelError, resolve_model
 from .observation import ObservationConfig
 from .onnx_policy import OnnxPolicy, expected_signature
 from .params import NODE_NAME, from_block, local_nav_params
+from .recovery import Phase
 from .validation import check_frame, check_quaternion
 
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -109,6 +110,11 @@ class LocalNavNode(Node):
             "diagnostics_period_s": lp.diagnostics_period_s,
             "safety.shield": lp.shield, "safety.shield_margin_m": lp.shield_margin_m,
             "safety.shield_horizon_s": lp.shield_horizon_s,
+            "safety.shield_previous_scan": lp.shield_previous_scan,
+            "safety.shield_edge_extension_m": lp.shield_edge_extension_m,
+            "recovery.enabled": lp.recovery, "recovery.patience_s": list(lp.patience_s),
+            "recovery.retreat_speed": lp.retreat_speed, "recovery.retreat_s": lp.retreat_s,
+            "recovery.wait_s": list(lp.wait_s), "recovery.seed": lp.seed,
             "frame_id": planner_defaults()["frame_id"],
             "observation.goal_distance_clip": lp.goal_distance_clip,
             "observation.max_neighbours": lp.max_neighbours,
@@ -151,7 +157,8 @@ class LocalNavNode(Node):
             plan_goal_tolerance=lp.plan_goal_tolerance_m, max_nan_fraction=lp.max_nan_fraction,
             max_plan_distance=lp.max_plan_distance_m,
             use_neighbours=lp.neighbour_source == "tracked_clusters",
-            shield=lp.collision_shield(p["robot.radius"]))
+            shield=lp.collision_shield(p["robot.radius"]),
+            recovery=lp.deadlock_recovery(n))
         self.frame_id = str(p["frame_id"])      # goals and plans must be in it (the planner's)
         self.odom_frames = [""] * n             # tracked_clusters must be in the odometry's
         self.throttle = Throttle(lp.warn_throttle_s)
@@ -366,7 +373,10 @@ class LocalNavNode(Node):
                 scan_publishers=self.subs[i]["scan"].get_publisher_count(),
                 clusters_publishers=None if clusters is None else clusters.get_publisher_count(),
                 cmd_vel_subscribers=self.pubs[i].get_subscription_count(),
-                shield_slowed=int(nav.shielded[i])))
+                shield_slowed=int(nav.shielded[i]),
+                recoveries=0 if nav.recovery is None else int(nav.recovery.started[i]),
+                recovering=("" if nav.recovery is None else
+                            Phase(int(nav.recovery.phase[i])).name.lower())))
         self.diag_pub.publish(diagnostics.to_msg(out, self.get_clock().now().to_msg()))
 
     def stop_all(self) -> None:

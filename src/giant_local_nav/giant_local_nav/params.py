@@ -16,6 +16,7 @@ from typing import Any
 
 from giant_sim.params import ConfigError, config_dir, ros_parameters
 
+from .recovery import DeadlockRecovery, RecoverySettings
 from .shield import CollisionShield
 
 NODE_NAME = "local_nav_node"
@@ -51,13 +52,43 @@ class LocalNavParams:
     shield: bool
     shield_margin_m: float
     shield_horizon_s: float
+    shield_previous_scan: bool
+    shield_edge_extension_m: float
+    recovery: bool
+    patience_s: tuple[float, float]
+    retreat_speed: float
+    retreat_s: float
+    wait_s: tuple[float, float]
+    seed: int
 
     def collision_shield(self, radius: float) -> CollisionShield | None:
         """The LiDAR collision shield for a robot of ``radius`` (None when switched off)."""
         if not self.shield:
             return None
         return CollisionShield(radius=float(radius), margin=self.shield_margin_m,
-                               horizon_s=self.shield_horizon_s)
+                               horizon_s=self.shield_horizon_s,
+                               previous_scan=self.shield_previous_scan,
+                               edge_extension=self.shield_edge_extension_m)
+
+    def deadlock_recovery(self, n: int, seed: int | None = None) -> DeadlockRecovery | None:
+        """The deadlock recovery for ``n`` robots (None when it or the shield is off).
+
+        ``seed`` overrides ``recovery.seed``; -1 there means fresh OS entropy, so robots
+        running in separate processes never draw the same patience.
+        """
+        if not (self.recovery and self.shield):
+            return None
+        s = self.seed if seed is None else int(seed)
+        return DeadlockRecovery(n, self.recovery_settings(), seed=None if s < 0 else s)
+
+    def recovery_settings(self) -> RecoverySettings:
+        """``recovery.*`` as the recovery's settings (ConfigError naming a bad key)."""
+        try:
+            return RecoverySettings(patience_s=self.patience_s,
+                                    retreat_speed=self.retreat_speed,
+                                    retreat_s=self.retreat_s, wait_s=self.wait_s)
+        except ValueError as e:
+            raise ConfigError(f"local_nav.yaml recovery.*: {e}") from e
 
     def stop_distance(self, goal_tolerance: float) -> float:
         """Odometry distance to the goal at which a robot stops: the simulator's (true-centre)
@@ -108,6 +139,10 @@ class LocalNavParams:
         if not self.shield_horizon_s > 0.0:
             raise ConfigError(f"safety.shield_horizon_s must be > 0, got "
                               f"{self.shield_horizon_s}")
+        if not self.shield_edge_extension_m >= 0.0:
+            raise ConfigError(f"safety.shield_edge_extension_m must be >= 0, got "
+                              f"{self.shield_edge_extension_m}")
+        self.recovery_settings()           # checks recovery.* (names the key)
 
 
 def check_variant(variant: str) -> str:
@@ -122,6 +157,14 @@ def boolean(value: Any) -> bool:
     if isinstance(value, bool):
         return value
     raise TypeError(f"expected true or false, got {value!r}")
+
+
+def interval(value: Any) -> tuple[float, float]:
+    """A [low, high] pair of numbers (a ROS double array of two)."""
+    pair = tuple(float(v) for v in value)
+    if len(pair) != 2:
+        raise ValueError(f"expected [low, high], got {value!r}")
+    return pair  # type: ignore[return-value]
 
 
 def default_path() -> Path:
@@ -146,14 +189,19 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
         "max_nan_fraction": float, "warn_throttle_s": float,
         "sync_inputs": boolean, "sync_timeout_s": float, "diagnostics_period_s": float,
         "safety.shield": boolean, "safety.shield_margin_m": float,
-        "safety.shield_horizon_s": float,
+        "safety.shield_horizon_s": float, "safety.shield_previous_scan": boolean,
+        "safety.shield_edge_extension_m": float,
+        "recovery.enabled": boolean,
+        "recovery.patience_s": interval, "recovery.retreat_speed": float,
+        "recovery.retreat_s": float, "recovery.wait_s": interval, "recovery.seed": int,
     }
+    rename = {"recovery.enabled": "recovery"}
     kwargs: dict[str, Any] = {}
     for name, typ in names.items():
         if name not in flat:
             raise ConfigError(f"{source}: missing parameter '{name}'")
         try:
-            kwargs[name.split(".")[-1]] = typ(flat[name])
+            kwargs[rename.get(name, name.split(".")[-1])] = typ(flat[name])
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{source}: parameter '{name}' must be {typ.__name__}, "
                               f"got {flat[name]!r}") from e

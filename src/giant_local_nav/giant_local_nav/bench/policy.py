@@ -80,7 +80,8 @@ def run() -> dict:
         nav = LocalNavigator(ROBOTS, policy, cfg, "giant",
                              goal_tolerance=sp.episode.goal_tolerance,
                              stale_timeout_s=lp.stale_timeout_s,
-                             shield=lp.collision_shield(sp.robot.radius))   # as the node
+                             shield=lp.collision_shield(sp.robot.radius),   # as the node
+                             recovery=lp.deadlock_recovery(ROBOTS, seed=0))
         for i in range(ROBOTS):
             nav.set_odom(i, obs.poses[i], obs.velocities[i], 0.0)
             nav.set_goal(i, world.goals[i])

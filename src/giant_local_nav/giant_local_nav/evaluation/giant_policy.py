@@ -21,7 +21,8 @@ from ..policy_api import EpisodeContext, StepInput
 
 class GiantPolicy:
     """``variant`` in giant / no_gp / no_gnn; ``model`` a path or None for the shipped one;
-    ``shield``: apply local_nav.yaml's collision shield (as the node does) or not."""
+    ``shield``: apply local_nav.yaml's collision shield and deadlock recovery (as the node
+    does) or neither (the policy alone)."""
 
     def __init__(self, variant: str = "giant", model: str | Path | None = None,
                  threads: int = 1, *, shield: bool = True, name: str | None = None) -> None:
@@ -33,6 +34,10 @@ class GiantPolicy:
         # what a stored result depends on besides the model (runner.model_fingerprint)
         self.settings = (f"shield={lp.shield_margin_m:g}m/{lp.shield_horizon_s:g}s"
                          if self.use_shield else "shield=off")
+        self.use_recovery = self.use_shield and lp.recovery
+        if self.use_recovery:
+            self.settings += (f",recovery={list(lp.patience_s)}/{lp.retreat_speed:g}/"
+                              f"{lp.retreat_s:g}/{list(lp.wait_s)}")
         self.cfg = ObservationConfig.default()
         self.path = resolve_model(model, variant)
         self.onnx = OnnxPolicy(self.path, self.cfg, variant, threads=threads)
@@ -49,7 +54,10 @@ class GiantPolicy:
                                   goal_hysteresis=lp.goal_hysteresis_m,
                                   v_max=context.robot.v_max, w_max=context.robot.w_max,
                                   shield=(lp.collision_shield(context.robot.radius)
-                                          if self.use_shield else None))
+                                          if self.use_shield else None),
+                                  recovery=(lp.deadlock_recovery(context.n_robots,
+                                                                 seed=context.seed)
+                                            if self.use_recovery else None))
         self.geometry = sim_scan_geometry(context.lidar)
         self._goals = np.full((context.n_robots, 2), np.nan)    # last goal given to nav
         self._plans: list[np.ndarray | None] = [None] * context.n_robots
