@@ -169,7 +169,9 @@ def test_round_trip_two_robots(model_path, tmp_path) -> None:
 
 def test_collision_shield_holds_a_robot_at_a_wall(model_path, tmp_path) -> None:
     """A wall 0.22 m ahead (inside robot.radius + safety.shield_margin_m): whatever the
-    policy asks, no forward speed goes out, and /diagnostics counts the slowed commands."""
+    policy asks, no forward speed goes out, and /diagnostics counts the slowed commands.
+    With a 0.5 s patience (a ROS double-array parameter) the deadlock recovery takes over
+    and /diagnostics shows it; the wall, always ahead in these scans, still stops it."""
     from diagnostic_msgs.msg import DiagnosticArray
 
     tag = f"{os.getpid()}_{int(time.time() * 1e3) % 100000}"
@@ -179,18 +181,20 @@ def test_collision_shield_holds_a_robot_at_a_wall(model_path, tmp_path) -> None:
     try:
         fa = Feeder(node, a)
         slowed: list[int] = []
+        recoveries: list[tuple[int, str]] = []
 
         def on_diag(msg: DiagnosticArray) -> None:
             for st in msg.status:
                 values = {kv.key: kv.value for kv in st.values}
                 if values.get("robot") == a:
                     slowed.append(int(values["shield_slowed"]))
+                    recoveries.append((int(values["recoveries"]), values["recovery_phase"]))
 
         node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
         log = tmp_path / "local_nav.log"
         with node_process("local_nav_node", "--ros-args", "-p", f"model:={model_path}",
                           "-p", f"robot_namespaces:=['{a}']", "-p", "diagnostics_period_s:=0.2",
-                          log=log) as proc:
+                          "-p", "recovery.patience_s:=[0.5, 0.5]", log=log) as proc:
             assert spin_until(node, lambda: node.count_subscribers(f"/{a}/scan") > 0, 30.0,
                               proc), log.read_text()
             fa.send_goal(5.0)
@@ -200,6 +204,8 @@ def test_collision_shield_holds_a_robot_at_a_wall(model_path, tmp_path) -> None:
             assert moving, log.read_text()                    # the robot is not just stopped
             assert all(v == 0.0 for v, _ in fa.cmds), fa.cmds
             assert slowed and slowed[-1] > 0, slowed
+            assert recoveries and recoveries[-1][0] >= 1, recoveries
+            assert {p for _, p in recoveries} & {"turn", "retreat", "wait"}, recoveries
     finally:
         node.destroy_node()
         rclpy.shutdown()

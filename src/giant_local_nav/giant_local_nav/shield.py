@@ -82,14 +82,29 @@ class CollisionShield:
         from the robot's pose a control period earlier the jamb is at another bearing.
         """
         cmds = np.asarray(cmds, dtype=np.float64).reshape(-1, 2)
+        out, slowed = cmds.copy(), np.zeros(len(cmds), dtype=bool)
         if not len(cmds):
-            return cmds.copy(), np.zeros(0, dtype=bool)
-        pts = self.obstacles(np.asarray(ranges).reshape(len(cmds), -1), angles, range_max)
+            return out, slowed
+        r = np.asarray(ranges).reshape(len(cmds), -1)
+        # Rows with nothing within reach of any sweep point are left as they are, exactly:
+        # every obstacle point lies within edge_extension of a return, a previous-scan point
+        # within the motion's length of where it was.
+        reach = self.radius + self.margin + np.abs(cmds[:, 0]) * self.horizon_s + \
+            self.edge_extension
+        rows = _nearest(r, range_max) < reach
         if previous is not None:
-            old = self.obstacles(np.asarray(previous[0]).reshape(len(cmds), -1), angles,
-                                 range_max)
-            pts = np.concatenate([pts, to_current_frame(old, previous[1])], axis=1)
-        return self.limit_points(cmds, pts)
+            old = np.asarray(previous[0]).reshape(len(cmds), -1)
+            motion = np.asarray(previous[1], dtype=np.float64).reshape(-1, 3)
+            rows |= _nearest(old, range_max) - np.hypot(motion[:, 0], motion[:, 1]) < reach
+        rows = np.flatnonzero(rows)
+        if not len(rows):
+            return out, slowed
+        pts = self.obstacles(r[rows], angles, range_max)
+        if previous is not None:
+            moved = to_current_frame(self.obstacles(old[rows], angles, range_max), motion[rows])
+            pts = np.concatenate([pts, moved], axis=1)
+        out[rows], slowed[rows] = self.limit_points(cmds[rows], pts)
+        return out, slowed
 
     def obstacles(self, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> np.ndarray:
         """The points (B, P, 2) one scan says may be occupied: its returns and, with
@@ -128,6 +143,12 @@ class CollisionShield:
         out[rows, 0] *= scale
         slowed[rows] = scale < 1.0
         return out, slowed
+
+
+def _nearest(ranges: np.ndarray, range_max: float) -> np.ndarray:
+    """Per row, the nearest return (inf when none)."""
+    r = np.asarray(ranges)
+    return np.where((r >= 0.0) & (r < range_max), r, np.inf).min(axis=1)
 
 
 def returns(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> np.ndarray:
