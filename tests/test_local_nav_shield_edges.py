@@ -7,13 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from giant_local_nav.shield import (
-    CollisionShield,
-    edges,
-    returns,
-    to_current_frame,
-    unicycle_motion,
-)
+from giant_local_nav.shield import CollisionShield, to_current_frame, unicycle_motion
 from giant_sim.lidar import beam_angles, scan
 from giant_sim.params import shared_params
 
@@ -31,6 +25,18 @@ def door_scan(pose) -> np.ndarray:
                 segments=WALLS[None])[0, 0]
 
 
+def returns_of(r: np.ndarray) -> np.ndarray:
+    """The returns (P, 2) of one scan, robot frame."""
+    return CollisionShield(radius=R, margin=0.03, horizon_s=0.2).obstacles(
+        r[None], ANGLES, RMAX)[1]
+
+
+def extensions_of(r: np.ndarray) -> np.ndarray:
+    """The edge-extension points (E, 2) of one scan (gap 0.6 m, extension 0.2 m)."""
+    shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2, edge_extension=0.2)
+    return shield.obstacles(r[None], ANGLES, RMAX)[1][len(returns_of(r)):]
+
+
 def robot_frame(pose, p) -> np.ndarray:
     x, y, th = pose
     d = np.asarray(p) - (x, y)
@@ -45,9 +51,8 @@ GRAZING = (-0.112, -0.045, 2.46)
 
 def test_a_jamb_between_beams_is_missed_by_the_returns_alone():
     r = door_scan(GRAZING)
-    pts = returns(r[None], ANGLES, RMAX)[0]
     jamb = robot_frame(GRAZING, JAMB)
-    gap = np.nanmin(np.hypot(*(pts - jamb).T))
+    gap = np.hypot(*(returns_of(r) - jamb).T).min()
     assert gap > 0.1                                      # no return near the jamb
     shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2)
     out, _ = shield.limit([[0.8, 0.0]], r[None], ANGLES, RMAX)
@@ -59,8 +64,8 @@ def test_edge_extension_covers_the_jamb_and_stops_the_robot():
     r = door_scan(GRAZING)
     jamb = robot_frame(GRAZING, JAMB)
     shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2, edge_extension=0.2)
-    obstacles = shield.obstacles(r[None], ANGLES, RMAX)[0]
-    assert np.nanmin(np.hypot(*(obstacles - jamb).T)) < 0.03
+    _, obstacles = shield.obstacles(r[None], ANGLES, RMAX)
+    assert np.hypot(*(obstacles - jamb).T).min() < 0.03
     out, slowed = shield.limit([[0.8, 0.0]], r[None], ANGLES, RMAX)
     sweep = shield.sweep(out[:, 0], out[:, 1])[0, 0]
     assert slowed[0] and np.hypot(*(sweep - jamb).T).min() >= R
@@ -73,8 +78,7 @@ def test_extensions_stay_on_the_wall_line_and_within_the_edge_wedge(pose):
     none), and it lies between the edge return's beam and the next beam, the one that saw
     past the wall's end: never out in free space that other beams crossed."""
     r = door_scan(pose)
-    ext = edges(returns(r[None], ANGLES, RMAX), ANGLES, 0.6, 0.2)[0]
-    ext = ext[~np.isnan(ext[:, 0])]
+    ext = extensions_of(r)
     assert len(ext)
     x, y, th = pose
     world = np.column_stack([x + math.cos(th) * ext[:, 0] - math.sin(th) * ext[:, 1],
@@ -94,8 +98,7 @@ def test_no_edges_inside_a_closed_room():
     same walls: nothing is extended into the room."""
     box = np.array([[-1, -1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1], [-1, 1, -1, -1]], float)
     r = scan(np.zeros((1, 1, 3)), SP.lidar, segments=box[None])[0, 0]
-    ext = edges(returns(r[None], ANGLES, RMAX), ANGLES, 0.6, 0.2)[0]
-    assert np.isnan(ext).all()
+    assert len(returns_of(r)) == len(ANGLES) and not len(extensions_of(r))
 
 
 def test_the_previous_scan_stops_a_robot_the_current_one_blinds():
@@ -106,8 +109,7 @@ def test_the_previous_scan_stops_a_robot_the_current_one_blinds():
     before = (x - 0.08 * math.cos(th), y - 0.08 * math.sin(th), th)
     jamb = robot_frame(GRAZING, JAMB)
     old = door_scan(before)
-    assert np.nanmin(np.hypot(*(returns(old[None], ANGLES, RMAX)[0] -
-                                robot_frame(before, JAMB)).T)) < 0.03
+    assert np.hypot(*(returns_of(old) - robot_frame(before, JAMB)).T).min() < 0.03
     shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2, previous_scan=True)
     motion = unicycle_motion(np.array([0.8]), np.array([0.0]), np.array([0.1]))
     out, slowed = shield.limit([[0.8, 0.0]], door_scan(GRAZING)[None], ANGLES, RMAX,
@@ -154,10 +156,12 @@ def test_shortcut_equals_brute_force_with_edges_and_previous_scan():
     motion = np.tile([0.05, 0.0, 0.0], (12, 1))
     cmds = np.column_stack([rng.uniform(0, 1, 12), rng.uniform(-1, 1, 12)])
     got, _ = shield.limit(cmds, scans, ANGLES, RMAX, previous=(old, motion))
-    pts = np.concatenate([shield.obstacles(scans, ANGLES, RMAX),
-                          to_current_frame(shield.obstacles(old, ANGLES, RMAX), motion)], 1)
+    b_now, now = shield.obstacles(scans, ANGLES, RMAX)
+    b_old, old_pts = shield.obstacles(old, ANGLES, RMAX)
+    rows = np.concatenate([b_now, b_old])
+    pts = np.concatenate([now, to_current_frame(old_pts, motion[b_old])])
     for i in range(12):
-        p = pts[i][~np.isnan(pts[i, :, 0])]
+        p = pts[rows == i]
         need = min(R + 0.03, np.hypot(*p.T).min())
         sweep = shield.sweep(cmds[i:i + 1, 0], cmds[i:i + 1, 1])[0]
         best = next(s for s, q in zip(shield.speed_scales, sweep, strict=True)

@@ -316,7 +316,8 @@ class LocalNavigator:
                 for row in np.flatnonzero(~good):
                     status[ready[row]] = Status.BAD_OUTPUT
                     cmds[ready[row]] = 0.0
-        if self.recovery is not None:      # a robot that had to stop starts afresh
+        if self.recovery is not None and any(s is not Status.OK for s in status):
+            # a robot that had to stop starts afresh
             halted = [r for r, s in zip(robots, status, strict=True) if s is not Status.OK]
             self.recovery.reset(np.asarray(halted, dtype=np.int64))
         self.counts.update(status)
@@ -332,7 +333,8 @@ class LocalNavigator:
         if self.shield.previous_scan and self.history.frames.shape[1] > 1:
             # the previous frame moved by odometry's twist over the scan interval (unknown
             # interval -> no motion: at start-up the history repeats the first scan)
-            dt = np.nan_to_num(self.scan_time[rows] - self.prev_scan_time[rows])
+            dt = self.scan_time[rows] - self.prev_scan_time[rows]
+            dt[~np.isfinite(dt)] = 0.0
             vel = self.velocities[rows]
             previous = (self.history.frames[rows, -2],
                         unicycle_motion(vel[:, 0], vel[:, 1], dt))

@@ -128,6 +128,9 @@ class DeadlockRecovery:
         # 1. blocked spells of robots the policy drives
         normal = phase == Phase.NORMAL
         blocked = normal & (np.asarray(requested_v) > self.s.min_request) & (out[:, 0] <= 0.0)
+        if not blocked.any() and normal.all():       # the common case: nothing to do
+            self.since[idx] = np.nan
+            return out
         start = blocked & np.isnan(self.since[idx])
         self.since[idx[start]] = now
         self.since[idx[normal & ~blocked]] = np.nan

@@ -76,66 +76,43 @@ class CollisionShield:
         ``ranges`` (B, beams) metres at beam ``angles`` (beams,) relative to the heading;
         readings at or beyond ``range_max`` are no return (nothing there). ``previous``:
         the scan before it (B, beams) and the motion since (B, 3: dx, dy, dyaw in that scan's
-        frame); its returns, moved into the current frame, are checked too. Why: 120 beams
-        are 3 degrees apart, and a door jamb seen at a grazing angle can fall between two
-        beams of one scan (doorway: the last beam on the wall hit it 0.28 m past the jamb);
+        frame); its obstacle points, moved into the current frame, are checked too. Why: 120
+        beams are 3 degrees apart, and a door jamb seen at a grazing angle can fall between
+        two beams of one scan (doorway: the nearest return on the wall 0.15 m past the jamb);
         from the robot's pose a control period earlier the jamb is at another bearing.
         """
         cmds = np.asarray(cmds, dtype=np.float64).reshape(-1, 2)
         out, slowed = cmds.copy(), np.zeros(len(cmds), dtype=bool)
         if not len(cmds):
             return out, slowed
-        r = np.asarray(ranges).reshape(len(cmds), -1)
-        # Rows with nothing within reach of any sweep point are left as they are, exactly:
-        # every obstacle point lies within edge_extension of a return, a previous-scan point
-        # within the motion's length of where it was.
-        reach = self.radius + self.margin + np.abs(cmds[:, 0]) * self.horizon_s + \
-            self.edge_extension
-        rows = _nearest(r, range_max) < reach
-        if previous is not None:
-            old = np.asarray(previous[0]).reshape(len(cmds), -1)
-            motion = np.asarray(previous[1], dtype=np.float64).reshape(-1, 3)
-            rows |= _nearest(old, range_max) - np.hypot(motion[:, 0], motion[:, 1]) < reach
-        rows = np.flatnonzero(rows)
-        if not len(rows):
-            return out, slowed
-        pts = self.obstacles(r[rows], angles, range_max)
-        if previous is not None:
-            moved = to_current_frame(self.obstacles(old[rows], angles, range_max), motion[rows])
-            pts = np.concatenate([pts, moved], axis=1)
-        out[rows], slowed[rows] = self.limit_points(cmds[rows], pts)
-        return out, slowed
-
-    def obstacles(self, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> np.ndarray:
-        """The points (B, P, 2) one scan says may be occupied: its returns and, with
-        ``edge_extension``, where each surface may run on past its last return."""
-        pts = returns(ranges, angles, range_max)
-        if self.edge_extension > 0.0:
-            pts = np.concatenate([pts, edges(pts, angles, self.edge_gap,
-                                             self.edge_extension)], axis=1)
-        return pts
-
-    def limit_points(self, cmds: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``limit`` on obstacle points (B, P, 2) in the robot frame (NaN rows: no point)."""
-        out = np.asarray(cmds, dtype=np.float64).reshape(-1, 2).copy()
-        slowed = np.zeros(len(out), dtype=bool)
-        dist = np.hypot(pts[..., 0], pts[..., 1])          # NaN: no point
-        keep = self.radius + self.margin
         # A point farther than keep + the arc length v * horizon cannot be reached by any
         # sweep point (each lies within v * horizon of the start): only the near ones count.
-        # NaN compares False: no point.
-        reach = keep + np.abs(out[:, 0]) * self.horizon_s
-        near = dist < reach[:, None]
-        rows = np.flatnonzero(near.any(axis=1))
-        if not len(rows):
+        reach = self.radius + self.margin + np.abs(cmds[:, 0]) * self.horizon_s
+        scans = np.asarray(ranges).reshape(len(cmds), -1)
+        if previous is None:
+            b, pts = self.obstacles(scans, angles, range_max, within=reach)
+        else:   # both scans in one call (rows B.. are the previous scan's)
+            motion = np.asarray(previous[1], dtype=np.float64).reshape(-1, 3)
+            # a point moves by at most the motion's length into the current frame
+            lag = np.hypot(motion[:, 0], motion[:, 1])
+            b, pts = self.obstacles(
+                np.concatenate([scans, np.asarray(previous[0]).reshape(scans.shape)]), angles,
+                range_max, within=np.concatenate([reach, reach + lag]))
+            old = b >= len(cmds)
+            if old.any():
+                b[old] -= len(cmds)
+                pts[old] = to_current_frame(pts[old], motion[b[old]])
+        dist = np.hypot(pts[:, 0], pts[:, 1])
+        near = dist < reach[b]
+        if not near.any():
             return out, slowed
-        now = np.where(near[rows], dist[rows], np.inf).min(axis=1)             # (R,)
-        need = np.minimum(keep, now)                                             # (R,)
-        b, j = np.nonzero(near[rows])                                            # (M,)
-        p = pts[rows][b, j].astype(np.float64)                                   # (M, 2)
+        order = np.argsort(b[near], kind="stable")
+        b, pts, dist = b[near][order], pts[near][order], dist[near][order]
+        rows, starts = np.unique(b, return_index=True)                           # (R,)
+        need = np.minimum(self.radius + self.margin, np.minimum.reduceat(dist, starts))
         pos = self.sweep(out[rows, 0], out[rows, 1])                             # (R, S, K, 2)
-        d = np.linalg.norm(pos[b] - p[:, None, None, :], axis=-1).min(axis=2)    # (M, S)
-        starts = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])    # b is sorted: one run a row
+        at = np.searchsorted(rows, b)                                            # (M,)
+        d = np.linalg.norm(pos[at] - pts[:, None, None, :], axis=-1).min(axis=2)  # (M, S)
         clear = np.minimum.reduceat(d, starts, axis=0)                           # (R, S)
         ok = clear >= need[:, None] - 1e-9
         ok[:, -1] = True                                                         # v = 0
@@ -144,23 +121,33 @@ class CollisionShield:
         slowed[rows] = scale < 1.0
         return out, slowed
 
+    def obstacles(self, ranges: np.ndarray, angles: np.ndarray, range_max: float,
+                  within: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The points one scan (B, beams) says may be occupied, as (row (M,), point (M, 2)):
+        its returns and, with ``edge_extension``, where each surface may run on past its
+        last return (``edge_points``). ``within`` (B,): only points that may lie closer than
+        this to the robot (all when None) -- an extension point lies within
+        ``edge_extension`` of its return."""
+        r = np.asarray(ranges, dtype=np.float64)
+        valid = (r >= 0.0) & (r < range_max)                   # NaN, inf, far: no return
+        keep = valid if within is None else valid & (
+            r < (np.asarray(within) + self.edge_extension)[:, None])
+        b, j = np.nonzero(keep)
+        pts = _polar(r[b, j], angles[j])
+        if self.edge_extension > 0.0 and len(b):
+            b_e, p_e = edge_points(r, valid, angles, b, j, pts, self.edge_gap,
+                                   self.edge_extension)
+            b, pts = np.concatenate([b, b_e]), np.concatenate([pts, p_e])
+        return b, pts
 
-def _nearest(ranges: np.ndarray, range_max: float) -> np.ndarray:
-    """Per row, the nearest return (inf when none)."""
-    r = np.asarray(ranges)
-    return np.where((r >= 0.0) & (r < range_max), r, np.inf).min(axis=1)
+
+def _polar(r: np.ndarray, a: np.ndarray) -> np.ndarray:
+    return np.column_stack([r * np.cos(a), r * np.sin(a)])
 
 
-def returns(ranges: np.ndarray, angles: np.ndarray, range_max: float) -> np.ndarray:
-    """Scan returns as points (B, beams, 2) in the sensor frame; NaN where no return
-    (NaN, +inf, negative or at/beyond ``range_max``)."""
-    r = np.asarray(ranges, dtype=np.float64)
-    r = np.where((r >= 0.0) & (r < range_max), r, np.nan)
-    return np.stack([r * np.cos(angles), r * np.sin(angles)], axis=-1)
-
-
-def edges(pts: np.ndarray, angles: np.ndarray, gap: float, extension: float,
-          samples: int = 3) -> np.ndarray:
+def edge_points(r: np.ndarray, valid: np.ndarray, angles: np.ndarray, b: np.ndarray,
+                j: np.ndarray, pts: np.ndarray, gap: float, extension: float,
+                samples: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Where a surface seen by a scan may continue, unseen, past its last return.
 
     Why: a wall's end (a door jamb) is almost never hit by a beam. The last beam on the wall
@@ -168,47 +155,54 @@ def edges(pts: np.ndarray, angles: np.ndarray, gap: float, extension: float,
     surface, the end lies between the last return and the point where the surface's line,
     through the last two returns, crosses the next beam (had the wall reached that point,
     the next beam would have hit it). That segment, at most ``extension`` long, is sampled
-    with ``samples`` points. Returns (B, 2 * beams * samples, 2), NaN where no edge: a
-    return is an edge toward a neighbouring beam that has no return or one farther away by
-    more than ``gap``, and needs a neighbour on the other side within ``gap`` (one surface).
+    with ``samples`` points. A return (row ``b``, beam ``j``, point ``pts`` of the scan
+    ``r`` (B, beams) with returns ``valid``) is an edge toward a neighbouring beam that has
+    no return or one farther by more than ``gap``, and needs a return on its other side
+    within ``gap`` (one surface). Returns (row (E,), point (E, 2)).
     """
-    out = []
-    for step in (1, -1):                      # edges toward the next and the previous beam
-        prev, nxt = np.roll(pts, step, axis=1), np.roll(pts, -step, axis=1)
-        ray = np.stack([np.cos(np.roll(angles, -step)), np.sin(np.roll(angles, -step))], -1)
-        d = pts - prev                                              # along the surface
-        length = np.hypot(d[..., 0], d[..., 1])
-        r = np.hypot(pts[..., 0], pts[..., 1])
-        r_next = np.hypot(nxt[..., 0], nxt[..., 1])
-        beyond = ~(r_next <= r + gap)                               # NaN (no return): True
-        edge = (length < gap) & (length > 0.0) & beyond
-        u = d / np.where(length > 0.0, length, 1.0)[..., None]
-        # p + t u = s * ray  ->  t = cross(ray, p) / cross(u, ray)
-        cross_u = u[..., 0] * ray[..., 1] - u[..., 1] * ray[..., 0]
-        cross_p = ray[..., 0] * pts[..., 1] - ray[..., 1] * pts[..., 0]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = cross_p / cross_u
-        t = np.where(edge & (t > 0.0), np.minimum(t, extension), np.nan)
-        frac = np.arange(1, samples + 1) / samples
-        ext = pts[..., None, :] + (t[..., None] * frac)[..., None] * u[..., None, :]
-        out.append(ext.reshape(len(pts), -1, 2))
-    return np.concatenate(out, axis=1)
+    n = r.shape[1]
+    # both directions at once: toward the next beam (+1) and toward the previous one (-1)
+    b2, j2, p2 = np.tile(b, 2), np.tile(j, 2), np.tile(pts, (2, 1))
+    step = np.repeat([1, -1], len(b))
+    jp, jn = (j2 - step) % n, (j2 + step) % n
+    rj, rn = r[b2, j2], r[b2, jn]
+    cand = valid[b2, jp] & (~valid[b2, jn] | (rn > rj + gap))    # range-only tests first
+    if not cand.any():
+        return np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    b2, p2, jp, jn = b2[cand], p2[cand], jp[cand], jn[cand]
+    d = p2 - _polar(r[b2, jp], angles[jp])                       # along the surface
+    length = np.hypot(d[:, 0], d[:, 1])
+    edge = (length < gap) & (length > 0.0)
+    p, u = p2[edge], d[edge] / length[edge, None]
+    ray = np.column_stack([np.cos(angles[jn[edge]]), np.sin(angles[jn[edge]])])
+    # p + t u = s * ray  ->  t = cross(ray, p) / cross(u, ray)
+    cross_u = u[:, 0] * ray[:, 1] - u[:, 1] * ray[:, 0]
+    cross_p = ray[:, 0] * p[:, 1] - ray[:, 1] * p[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = cross_p / cross_u
+    good = t > 0.0                                              # NaN: parallel, none
+    t = np.minimum(t[good], extension)
+    frac = np.arange(1, samples + 1) / samples
+    ext = p[good, None, :] + (t[:, None] * frac)[..., None] * u[good, None, :]
+    return np.repeat(b2[edge][good], samples), ext.reshape(-1, 2)
 
 
 def unicycle_motion(v: np.ndarray, w: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    """(B, 3) displacement (dx, dy, dyaw) in the start frame after ``dt`` s at (v, w)."""
+    """(B, 3) displacement (dx, dy, dyaw) in the start frame after ``dt`` s at (v, w).
+
+    sin(th) / w and (1 - cos th) / w written with sinc, so w = 0 needs no special case.
+    """
     v, w, dt = (np.asarray(a, dtype=np.float64) for a in (v, w, dt))
     th = w * dt
-    straight = np.abs(th) < 1e-9
-    w_safe = np.where(straight, 1.0, w)
-    dx = np.where(straight, v * dt, v * np.sin(th) / w_safe)
-    dy = np.where(straight, 0.0, v * (1.0 - np.cos(th)) / w_safe)
-    return np.stack(np.broadcast_arrays(dx, dy, th), axis=-1)
+    vdt = v * dt
+    return np.stack([vdt * np.sinc(th / np.pi),
+                     vdt * 0.5 * th * np.sinc(th / (2.0 * np.pi)) ** 2, th], axis=-1)
 
 
 def to_current_frame(pts: np.ndarray, motion: np.ndarray) -> np.ndarray:
-    """Points (B, P, 2) of an earlier frame in the frame reached after ``motion`` (B, 3)."""
-    m = np.asarray(motion, dtype=np.float64).reshape(-1, 3)
-    c, s = np.cos(m[:, 2])[:, None], np.sin(m[:, 2])[:, None]
-    x, y = pts[..., 0] - m[:, 0, None], pts[..., 1] - m[:, 1, None]
+    """Points (..., 2) of an earlier frame in the frame reached after ``motion`` (..., 3),
+    one motion per point."""
+    m = np.asarray(motion, dtype=np.float64)
+    c, s = np.cos(m[..., 2]), np.sin(m[..., 2])
+    x, y = pts[..., 0] - m[..., 0], pts[..., 1] - m[..., 1]
     return np.stack([c * x + s * y, -s * x + c * y], axis=-1)
