@@ -111,13 +111,19 @@ def child_specs(cfg: BringupConfig, n_robots: int, seed: int, paused: bool = Tru
         kind = KINDS[role]
         extra = {"use_sim_time": True, **(nav_overrides if role == LOCAL_NAV else {}),
                  **getattr(cfg.parameters, role)}
+        # The deadlock recovery's draws are seeded from the episode seed, so an episode
+        # reruns alike: one process for all robots uses it as the in-process evaluation does;
+        # one process per robot gets its own (equal seeds would make robots give up together).
+        seeded = role == LOCAL_NAV and "recovery.seed" not in flatten(extra)
         if cfg.per_package(n_robots):
-            params = node_parameters(kind, {**extra, "num_robots": int(n_robots)})
+            params = node_parameters(kind, {**extra, "num_robots": int(n_robots),
+                                            **({"recovery.seed": int(seed)} if seeded else {})})
             specs.append(ChildSpec(kind.executable, kind, "", tuple(names), params))
         else:
-            params = node_parameters(kind, {**extra, "num_robots": 0})
-            specs += [ChildSpec(f"{kind.executable}[{ns}]", kind, ns, (ns,), params)
-                      for ns in names]
+            for k, ns in enumerate(names):
+                own = {"recovery.seed": int(seed) * 1000 + k} if seeded else {}
+                params = node_parameters(kind, {**extra, "num_robots": 0, **own})
+                specs.append(ChildSpec(f"{kind.executable}[{ns}]", kind, ns, (ns,), params))
     return specs
 
 
