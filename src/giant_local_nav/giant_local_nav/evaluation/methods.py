@@ -9,8 +9,9 @@ from ..policy_api import Policy
 GIANT_VARIANTS = {"giant": "giant", "giant-no-gp": "no_gp", "giant-no-gnn": "no_gnn",
                   "giant-no-shield": "giant"}
 NO_SHIELD = ("giant-no-shield",)
-"""The full model with the LiDAR collision shield (``shield``) switched off: what the policy
-alone does, to measure what the shield adds."""
+"""The full model with the safety layer -- LiDAR collision shield (``shield``) and deadlock
+recovery (``recovery``) -- switched off: what the policy alone does, to measure what the
+safety layer adds."""
 METHODS = ("giant", "giant-no-gp", "giant-no-gnn", "giant-no-shield", "nh-orca", "drl-nav",
            "ga3c-cadrl")
 DEFAULT_NEIGHBOURS = {"giant": "tracker", "giant-no-gp": "tracker", "giant-no-gnn": "tracker",

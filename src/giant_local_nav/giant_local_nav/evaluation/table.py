@@ -17,7 +17,7 @@ from giant_sim.params import config_dir, load_yaml
 SCENARIO_TITLES = {"circle_eval": "Circle (r 7.5 m)", "doorway_eval": "Doorway",
                    "corridor_eval": "Narrow corridor", "random_eval": "Random (8 obst.)"}
 TABLE_METHODS = ("nh-orca", "drl-nav", "ga3c-cadrl", "giant", "giant-no-shield")
-"""The paper's four methods, and GIANT's policy without our collision shield (not in the
+"""The paper's four methods, and GIANT's policy without our safety layer (not in the
 paper): the full row of what the learned policy does alone, next to the stack as shipped."""
 ROW_KEYS = ("method", "scenario", "agents", "neighbours", "episodes", "success_rate",
             "collision_rate", "stuck_rate", "extra_time_s", "avg_speed_mps")
