@@ -263,10 +263,9 @@ def test_grouping_and_parameters_of_the_children():
     assert sim.parameters["noise.position_m"] == pytest.approx(0.1)   # ... robot.yaml's noise
     nav = many[-1]
     assert nav.parameters["num_robots"] == above + 1 and nav.parameters["sync_inputs"] is True
-    # the recovery's draws: the episode seed for one process, a distinct one per robot process
+    # the recovery's draws come from the episode seed (and each robot's name)
     assert nav.parameters["recovery.seed"] == 4
-    per_robot = [s.parameters["recovery.seed"] for s in few if s.kind.role == "local_nav"]
-    assert len(per_robot) == above and len(set(per_robot)) == above
+    assert {s.parameters["recovery.seed"] for s in few if s.kind.role == "local_nav"} == {4}
     assert '"inf"' in params_document(sim)       # rcl must read no_return as a string
     rt = child_specs(load_config(overrides={"clock": "realtime", "neighbours": "none"}), 2, 0)
     assert [s.kind.role for s in rt].count("tracker") == 0

@@ -107,6 +107,11 @@ def test_two_robots_blocking_each_other_do_not_give_up_together():
     assert rec.active(np.arange(2)).tolist() == [first == 0, first == 1]
     again = DeadlockRecovery(2, settings, seed=3)             # the seed reproduces the draws
     np.testing.assert_array_equal(again.patience, rec.patience)
+    # a robot draws the same alone in its own process (named as in the fleet's process)
+    alone = DeadlockRecovery(1, settings, seed=3, names=["robot_1"])
+    assert alone.patience[0] == rec.patience[1]
+    with pytest.raises(ValueError, match="2 robot names for 3 robots"):
+        DeadlockRecovery(3, settings, names=["a", "b"])
 
 
 def test_retreat_bearing_is_the_widest_opening_of_the_rear_half():

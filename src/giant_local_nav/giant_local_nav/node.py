@@ -158,7 +158,8 @@ class LocalNavNode(Node):
             max_plan_distance=lp.max_plan_distance_m,
             use_neighbours=lp.neighbour_source == "tracked_clusters",
             shield=lp.collision_shield(p["robot.radius"]),
-            recovery=lp.deadlock_recovery(n))
+            recovery=lp.deadlock_recovery(n, names=[self._name(i).strip("/")
+                                                    for i in range(n)]))
         self.frame_id = str(p["frame_id"])      # goals and plans must be in it (the planner's)
         self.odom_frames = [""] * n             # tracked_clusters must be in the odometry's
         self.throttle = Throttle(lp.warn_throttle_s)

@@ -9,6 +9,7 @@ Robot limits, LiDAR geometry and the horizon H are taken from ``robot.yaml`` thr
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -70,16 +71,19 @@ class LocalNavParams:
                                previous_scan=self.shield_previous_scan,
                                edge_extension=self.shield_edge_extension_m)
 
-    def deadlock_recovery(self, n: int, seed: int | None = None) -> DeadlockRecovery | None:
-        """The deadlock recovery for ``n`` robots (None when it or the shield is off).
+    def deadlock_recovery(self, n: int, seed: int | None = None,
+                          names: Sequence[str] | None = None) -> DeadlockRecovery | None:
+        """The deadlock recovery for ``n`` robots named ``names`` (default ``robot_<i>``);
+        None when it or the shield is off.
 
-        ``seed`` overrides ``recovery.seed``; -1 there means fresh OS entropy, so robots
-        running in separate processes never draw the same patience.
+        ``seed`` overrides ``recovery.seed``; -1 there means fresh OS entropy. Draws depend
+        on the seed and each robot's name only (``recovery.DeadlockRecovery``).
         """
         if not (self.recovery and self.shield):
             return None
         s = self.seed if seed is None else int(seed)
-        return DeadlockRecovery(n, self.recovery_settings(), seed=None if s < 0 else s)
+        return DeadlockRecovery(n, self.recovery_settings(), seed=None if s < 0 else s,
+                                names=names)
 
     def recovery_settings(self) -> RecoverySettings:
         """``recovery.*`` as the recovery's settings (ConfigError naming a bad key)."""

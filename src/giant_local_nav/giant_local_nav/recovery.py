@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import enum
 import math
+import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,14 +97,24 @@ def retreat_bearing(ranges: np.ndarray, angles: np.ndarray, range_max: float,
 class DeadlockRecovery:
     """Per-robot recovery state for ``n`` robots (see the module docstring)."""
 
-    def __init__(self, n: int, settings: RecoverySettings, seed: int = 0) -> None:
+    def __init__(self, n: int, settings: RecoverySettings, seed: int | None = 0,
+                 names: Sequence[str] | None = None) -> None:
+        """Each robot draws from its own generator, seeded by ``seed`` and its name
+        (``names``, default ``robot_<i>``): a robot draws the same whether one process
+        serves the whole fleet or each robot runs its own, and robots sharing a seed still
+        draw differently. ``seed`` None: fresh OS entropy."""
         self.n, self.s = n, settings
-        self.rng = np.random.default_rng(seed)
+        names = [f"robot_{i}" for i in range(n)] if names is None else list(names)
+        if len(names) != n:
+            raise ValueError(f"recovery: {len(names)} robot names for {n} robots")
+        self.rngs = [np.random.default_rng(None if seed is None else
+                                           [int(seed), zlib.crc32(name.encode())])
+                     for name in names]
         self.phase = np.zeros(n, dtype=np.int64)          # Phase per robot
         self.since = np.full(n, np.nan)                   # start of the blocked spell / phase
         self.until = np.full(n, np.nan)                   # end of the current phase
         self.heading = np.zeros(n)                        # retreat heading, world (odom yaw)
-        self.patience = self.rng.uniform(*settings.patience_s, size=n)
+        self.patience = self._draw(np.arange(n), settings.patience_s)
         self.started = np.zeros(n, dtype=np.int64)        # recoveries begun, per robot
 
     def reset(self, robots: np.ndarray) -> None:
@@ -152,12 +164,11 @@ class DeadlockRecovery:
                                        (now >= self.until[idx]))
         self._enter(idx[turned], Phase.RETREAT, now, self.s.retreat_s)
         retreated = (ph == Phase.RETREAT) & (now >= self.until[idx])
-        waits = self.rng.uniform(*self.s.wait_s, size=int(retreated.sum()))
-        self._enter(idx[retreated], Phase.WAIT, now, waits)
+        self._enter(idx[retreated], Phase.WAIT, now, self._draw(idx[retreated], self.s.wait_s))
         waited = (ph == Phase.WAIT) & (now >= self.until[idx])
         r = idx[waited]
         self.reset(r)
-        self.patience[r] = self.rng.uniform(*self.s.patience_s, size=len(r))
+        self.patience[r] = self._draw(r, self.s.patience_s)
         # 3. commands of the robots in a recovery
         ph = self.phase[idx]
         w = np.clip(self.s.turn_gain * err, -w_max, w_max)
@@ -166,6 +177,10 @@ class DeadlockRecovery:
             [np.full_like(w, self.s.retreat_speed), w])[ph == Phase.RETREAT]
         out[ph == Phase.WAIT] = 0.0
         return out
+
+    def _draw(self, robots: np.ndarray, interval: tuple[float, float]) -> np.ndarray:
+        """One uniform draw in ``interval`` per robot, each from its own generator."""
+        return np.array([self.rngs[i].uniform(*interval) for i in robots], dtype=np.float64)
 
     def _enter(self, robots: np.ndarray, phase: Phase, now: float, duration) -> None:
         self.phase[robots] = phase

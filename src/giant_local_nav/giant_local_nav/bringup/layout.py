@@ -111,19 +111,18 @@ def child_specs(cfg: BringupConfig, n_robots: int, seed: int, paused: bool = Tru
         kind = KINDS[role]
         extra = {"use_sim_time": True, **(nav_overrides if role == LOCAL_NAV else {}),
                  **getattr(cfg.parameters, role)}
-        # The deadlock recovery's draws are seeded from the episode seed, so an episode
-        # reruns alike: one process for all robots uses it as the in-process evaluation does;
-        # one process per robot gets its own (equal seeds would make robots give up together).
-        seeded = role == LOCAL_NAV and "recovery.seed" not in flatten(extra)
+        # The deadlock recovery's draws come from the episode seed and each robot's name, so
+        # an episode reruns alike, in one process for all robots or one per robot, and as in
+        # the in-process evaluation.
+        if role == LOCAL_NAV and "recovery.seed" not in flatten(extra):
+            extra["recovery.seed"] = int(seed)
         if cfg.per_package(n_robots):
-            params = node_parameters(kind, {**extra, "num_robots": int(n_robots),
-                                            **({"recovery.seed": int(seed)} if seeded else {})})
+            params = node_parameters(kind, {**extra, "num_robots": int(n_robots)})
             specs.append(ChildSpec(kind.executable, kind, "", tuple(names), params))
         else:
-            for k, ns in enumerate(names):
-                own = {"recovery.seed": int(seed) * 1000 + k} if seeded else {}
-                params = node_parameters(kind, {**extra, "num_robots": 0, **own})
-                specs.append(ChildSpec(f"{kind.executable}[{ns}]", kind, ns, (ns,), params))
+            params = node_parameters(kind, {**extra, "num_robots": 0})
+            specs += [ChildSpec(f"{kind.executable}[{ns}]", kind, ns, (ns,), params)
+                      for ns in names]
     return specs
 
 
