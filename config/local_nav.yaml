@@ -56,5 +56,8 @@ local_nav_node:
       retreat_speed: 0.3        # m/s driving away (still shielded)
       retreat_s: 1.5            # s driving away (0.45 m)
       wait_s: [0.0, 1.5]        # s standing still afterwards, drawn uniformly
+      progress_s: 10.0          # progress checker (Nav2's): a robot that has not moved
+      progress_radius_m: 0.4    # progress_radius_m within progress_s + its patience recovers too
+                                # (a robot creeping against a jamb is slowed, not stopped); .inf = off
       seed: -1                  # draws' seed; -1 = fresh OS entropy (robots in separate processes
                                 # must not draw alike); the evaluation uses the episode seed

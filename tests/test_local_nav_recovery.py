@@ -37,19 +37,21 @@ def open_behind(width_deg: float = 60.0) -> np.ndarray:
 
 def drive(rec: DeadlockRecovery, steps: int, *, requested: float = 0.8, shielded: float = 0.0,
           turn: float = 0.3, scan: np.ndarray | None = None, yaw: float = 0.0,
-          t0: float = 0.0):
-    """Step one robot ``steps`` times; returns per step (time, phase, command) and the yaw
-    (integrated from the commanded turn rate, as a base would)."""
+          t0: float = 0.0, x0: float = 0.0):
+    """Step one robot ``steps`` times; returns per step (time, phase, command) and the final
+    x. Yaw and x are integrated from the commands, as a base would (x along the x axis
+    whatever the heading, enough for the progress checker)."""
     scan = open_behind() if scan is None else scan
-    log = []
+    log, x = [], x0
     for k in range(steps):
         now = t0 + k * DT
         cmd = rec.update(np.array([0]), now, np.array([requested]),
-                         np.array([[shielded, turn]]), np.array([yaw]), scan[None], ANGLES,
-                         RMAX, SP.robot.w_max)[0]
+                         np.array([[shielded, turn]]), np.array([[x, 0.0, yaw]]), scan[None],
+                         ANGLES, RMAX, SP.robot.w_max)[0]
         log.append((now, Phase(int(rec.phase[0])), cmd.copy()))
         yaw += cmd[1] * DT
-    return log, yaw
+        x += cmd[0] * DT
+    return log, x
 
 
 def test_a_blocked_robot_turns_to_open_space_drives_away_waits_and_hands_back():
@@ -79,16 +81,32 @@ def test_a_blocked_robot_turns_to_open_space_drives_away_waits_and_hands_back():
 
 
 def test_any_step_with_motion_resets_the_clock():
+    """Blocked for 1.9 s, then one step at 0.25 m/s, and so on for 20 s: the blocked clock
+    restarts every time, and the robot makes progress (0.5 m), so no recovery."""
     rec = DeadlockRecovery(1, S, seed=0)
-    t = 0.0
-    for _ in range(10):                                      # 1.9 s blocked, then 1 free step
-        log, _ = drive(rec, 19, t0=t)
+    t = x = 0.0
+    for _ in range(10):
+        _, x = drive(rec, 19, t0=t, x0=x)
         t += 19 * DT
-        log, _ = drive(rec, 1, shielded=0.25, t0=t)
+        _, x = drive(rec, 1, shielded=2.5, t0=t, x0=x)        # 0.25 m in one step
         t += DT
     assert rec.started.tolist() == [0] and rec.phase[0] == Phase.NORMAL
-    log, _ = drive(rec, 30, requested=0.0, t0=t)             # not asking to move: not blocked
-    assert rec.started.tolist() == [0]
+
+
+def test_a_robot_that_makes_no_progress_recovers_even_when_not_stopped():
+    """Creeping at 0.02 m/s (the shield never stops it, so it is never *blocked*): after
+    progress_s + patience without moving progress_radius, the progress checker starts the
+    recovery. Asking for nothing does not help either: a stalled robot is stalled."""
+    settings = RecoverySettings(patience_s=(2.0, 2.0), retreat_speed=0.3, retreat_s=1.0,
+                                wait_s=(0.5, 0.5), progress_s=10.0, progress_radius=0.4)
+    for requested in (0.8, 0.0):
+        rec = DeadlockRecovery(1, settings, seed=0)
+        log, _ = drive(rec, 130, requested=requested, shielded=0.02, turn=0.0)
+        first = [p for _, p, _ in log].index(Phase.TURN)
+        assert log[first][0] == pytest.approx(12.0)          # progress_s + patience
+    with pytest.raises(ValueError, match="progress_radius"):
+        RecoverySettings(patience_s=(2.0, 5.0), retreat_speed=0.3, retreat_s=1.5,
+                         wait_s=(0.0, 1.0), progress_radius=0.0)
 
 
 def test_two_robots_blocking_each_other_do_not_give_up_together():
@@ -101,7 +119,7 @@ def test_two_robots_blocking_each_other_do_not_give_up_together():
     scans = np.stack([open_behind(), open_behind()])
     t = 0.0
     while not rec.active(np.arange(2)).any():
-        rec.update(np.arange(2), t, np.full(2, 0.8), np.zeros((2, 2)), np.zeros(2), scans,
+        rec.update(np.arange(2), t, np.full(2, 0.8), np.zeros((2, 2)), np.zeros((2, 3)), scans,
                    ANGLES, RMAX, 1.0)
         t += DT
     assert rec.active(np.arange(2)).tolist() == [first == 0, first == 1]

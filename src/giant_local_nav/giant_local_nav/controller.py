@@ -342,7 +342,7 @@ class LocalNavigator:
         np.add.at(self.shielded, rows[slowed], 1)
         if self.recovery is None:
             return out
-        out = self.recovery.update(rows, now, cmds[:, 0], out, self.poses[rows, 2], scans,
+        out = self.recovery.update(rows, now, cmds[:, 0], out, self.poses[rows], scans,
                                    angles, self.cfg.range_max, self.w_max)
         act = self.recovery.active(rows)
         if act.any():

@@ -60,6 +60,8 @@ class LocalNavParams:
     retreat_speed: float
     retreat_s: float
     wait_s: tuple[float, float]
+    progress_s: float
+    progress_radius_m: float
     seed: int
 
     def collision_shield(self, radius: float) -> CollisionShield | None:
@@ -90,7 +92,9 @@ class LocalNavParams:
         try:
             return RecoverySettings(patience_s=self.patience_s,
                                     retreat_speed=self.retreat_speed,
-                                    retreat_s=self.retreat_s, wait_s=self.wait_s)
+                                    retreat_s=self.retreat_s, wait_s=self.wait_s,
+                                    progress_s=self.progress_s,
+                                    progress_radius=self.progress_radius_m)
         except ValueError as e:
             raise ConfigError(f"local_nav.yaml recovery.*: {e}") from e
 
@@ -197,7 +201,8 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
         "safety.shield_edge_extension_m": float,
         "recovery.enabled": boolean,
         "recovery.patience_s": interval, "recovery.retreat_speed": float,
-        "recovery.retreat_s": float, "recovery.wait_s": interval, "recovery.seed": int,
+        "recovery.retreat_s": float, "recovery.wait_s": interval,
+        "recovery.progress_s": float, "recovery.progress_radius_m": float, "recovery.seed": int,
     }
     rename = {"recovery.enabled": "recovery"}
     kwargs: dict[str, Any] = {}

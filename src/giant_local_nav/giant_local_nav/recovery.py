@@ -53,6 +53,8 @@ class RecoverySettings:
     retreat_speed: float               # m/s while backing off
     retreat_s: float                   # s of driving away
     wait_s: tuple[float, float]        # s standing still afterwards (uniform in the range)
+    progress_s: float = 10.0           # s allowed to stay within progress_radius (+ patience)
+    progress_radius: float = 0.4       # m the robot must move to count as progress
     max_turn_s: float = 4.0            # s turning toward the retreat heading at most
     turn_tolerance: float = 0.25       # rad; within this the retreat starts
     turn_gain: float = 2.0             # w = gain * heading error (clipped to w_max)
@@ -68,7 +70,7 @@ class RecoverySettings:
         if not self.patience_s[0] > 0.0:
             raise ValueError(f"recovery patience_s must start above 0 s, got {self.patience_s}")
         for name in ("retreat_speed", "retreat_s", "max_turn_s", "turn_tolerance",
-                     "turn_gain", "min_request"):
+                     "turn_gain", "min_request", "progress_s", "progress_radius"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"recovery {name} must be > 0, got {getattr(self, name)}")
         if self.clearance_beams < 0:
@@ -116,18 +118,21 @@ class DeadlockRecovery:
         self.heading = np.zeros(n)                        # retreat heading, world (odom yaw)
         self.patience = self._draw(np.arange(n), settings.patience_s)
         self.started = np.zeros(n, dtype=np.int64)        # recoveries begun, per robot
+        self.ref_xy = np.zeros((n, 2))                    # progress checker: where and when
+        self.ref_time = np.full(n, np.nan)                # the robot last made progress
 
     def reset(self, robots: np.ndarray) -> None:
         """Back to the policy, clock cleared (robot stopped, at its goal or given a new one)."""
         self.phase[robots] = Phase.NORMAL
         self.since[robots] = np.nan
+        self.ref_time[robots] = np.nan
 
     def active(self, robots: np.ndarray) -> np.ndarray:
         """Which of ``robots`` are in a recovery now (their command is the recovery's)."""
         return self.phase[robots] != Phase.NORMAL
 
     def update(self, robots: np.ndarray, now: float, requested_v: np.ndarray,
-               cmds: np.ndarray, yaw: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
+               cmds: np.ndarray, pose: np.ndarray, ranges: np.ndarray, angles: np.ndarray,
                range_max: float, w_max: float) -> np.ndarray:
         """Commands (m, 2) for ``robots`` given the policy's requested forward speed and the
         shield's output ``cmds`` (m, 2); rows in a recovery get its command instead.
@@ -136,17 +141,24 @@ class DeadlockRecovery:
         """
         idx = np.asarray(robots, dtype=np.int64)
         out = np.array(cmds, dtype=np.float64).reshape(-1, 2)
+        pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
+        xy, yaw = pose[:, :2], pose[:, 2]
         phase = self.phase[idx]
-        # 1. blocked spells of robots the policy drives
         normal = phase == Phase.NORMAL
+        # 1. progress checker (Nav2's): moved progress_radius from the reference -> new one
+        fresh = normal & (np.isnan(self.ref_time[idx]) |
+                          (np.hypot(*(xy - self.ref_xy[idx]).T) > self.s.progress_radius))
+        self.ref_xy[idx[fresh]], self.ref_time[idx[fresh]] = xy[fresh], now
+        stalled = normal & (now - self.ref_time[idx] >= self.s.progress_s + self.patience[idx])
+        # 2. blocked spells of robots the policy drives
         blocked = normal & (np.asarray(requested_v) > self.s.min_request) & (out[:, 0] <= 0.0)
-        if not blocked.any() and normal.all():       # the common case: nothing to do
+        if not (blocked.any() or stalled.any()) and normal.all():   # nothing to do
             self.since[idx] = np.nan
             return out
         start = blocked & np.isnan(self.since[idx])
         self.since[idx[start]] = now
         self.since[idx[normal & ~blocked]] = np.nan
-        due = blocked & (now - self.since[idx] >= self.patience[idx])
+        due = (blocked & (now - self.since[idx] >= self.patience[idx])) | stalled
         if due.any():
             rows = np.flatnonzero(due)
             bearing = retreat_bearing(np.asarray(ranges)[rows], angles, range_max,

@@ -37,7 +37,8 @@ class GiantPolicy:
         self.use_recovery = self.use_shield and lp.recovery
         if self.use_recovery:
             self.settings += (f",recovery={list(lp.patience_s)}/{lp.retreat_speed:g}/"
-                              f"{lp.retreat_s:g}/{list(lp.wait_s)}/draws=seed+name")
+                              f"{lp.retreat_s:g}/{list(lp.wait_s)}/draws=seed+name/"
+                              f"progress={lp.progress_s:g}s,{lp.progress_radius_m:g}m")
         self.cfg = ObservationConfig.default()
         self.path = resolve_model(model, variant)
         self.onnx = OnnxPolicy(self.path, self.cfg, variant, threads=threads)
