@@ -1,4 +1,5 @@
-"""Deadlock recovery: a robot the shield has held still too long backs off and yields.
+"""Deadlock recovery: a robot the shield has held still (or that makes no progress) backs off
+and yields.
 
 Why: in the evaluation doorway (0.8 m, exactly two robot diameters) two robots that reach the
 door together stop side by side at its jambs. The collision shield (``shield``) keeps them
@@ -13,11 +14,16 @@ The rule, per robot, decentralised (no communication, only the robot's own scan)
    none of it through. A robot blocked for longer than its *patience* -- drawn uniformly
    from ``patience_s`` each time, so two robots blocking each other do not give up at the
    same instant -- starts a recovery. Any step it is not blocked resets the clock.
+   *No progress* (Nav2's progress checker) starts one too: the robot has not moved
+   ``progress_radius`` from where it last did within ``progress_s`` plus its patience. A
+   robot creeping against a door jamb is slowed by the shield but never stopped, so it is
+   never blocked (doorway-15, seeds 110-129: 85.0 % without this rule, 96.0 % with it).
 2. *Turn*: on the spot (which the shield never limits) toward the most open direction of
    its rear half (the beam whose ``clearance_beams`` neighbours have the largest minimum
    range), at most ``max_turn_s``.
 3. *Retreat*: drive that way at ``retreat_speed`` for ``retreat_s``, steering to hold the
-   heading; the shield still limits this motion, so backing off can never cause a contact.
+   heading; the shield still limits this motion (it cannot see a zero-thickness wall
+   edge-on, the one contact seen while backing off).
 4. *Wait*: stand still for a time drawn from ``wait_s``, so the other robot can pass,
    then hand control back to the policy.
 
