@@ -15,6 +15,11 @@ disc turning on the spot cannot hit anything. A robot already inside the margin 
 move, but never closer than it is. Scale 0 (turn on the spot) is always allowed, so the
 shield can only slow a robot, never push it.
 
+The obstacle points are the scan's returns and, because 120 beams are 3 degrees apart and a
+wall's end is rarely hit by one, where each wall may run on past its last return
+(``edge_extension``, ``edge_points``) and the previous scan's points moved by odometry
+(``previous_scan``); both were measured on door jambs that the returns alone missed.
+
 Plain numpy, no rclpy: ``controller.LocalNavigator`` applies it, so the node and the
 in-process evaluation behave the same.
 """
