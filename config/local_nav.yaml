@@ -59,5 +59,5 @@ local_nav_node:
       progress_s: 10.0          # progress checker (Nav2's): a robot that has not moved
       progress_radius_m: 0.4    # progress_radius_m within progress_s + its patience recovers too
                                 # (a robot creeping against a jamb is slowed, not stopped); .inf = off
-      seed: -1                  # draws' seed; -1 = fresh OS entropy (robots in separate processes
-                                # must not draw alike); the evaluation uses the episode seed
+      seed: -1                  # draws' seed, combined with each robot's name; -1 = fresh OS
+                                # entropy; giant_eval and giant_bringup pass the episode seed
