@@ -29,6 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from giant_sim.kinematics import integrate
 
 
 @dataclass(frozen=True)
@@ -193,15 +194,10 @@ def edge_points(r: np.ndarray, valid: np.ndarray, angles: np.ndarray, b: np.ndar
 
 
 def unicycle_motion(v: np.ndarray, w: np.ndarray, dt: np.ndarray) -> np.ndarray:
-    """(B, 3) displacement (dx, dy, dyaw) in the start frame after ``dt`` s at (v, w).
-
-    sin(th) / w and (1 - cos th) / w written with sinc, so w = 0 needs no special case.
-    """
-    v, w, dt = (np.asarray(a, dtype=np.float64) for a in (v, w, dt))
-    th = w * dt
-    vdt = v * dt
-    return np.stack([vdt * np.sinc(th / np.pi),
-                     vdt * 0.5 * th * np.sinc(th / (2.0 * np.pi)) ** 2, th], axis=-1)
+    """(B, 3) displacement (dx, dy, dyaw) in the start frame after ``dt`` s at (v, w): the
+    simulator's own closed-form arc (``giant_sim.kinematics.integrate``) from the origin."""
+    v, w, dt = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (v, w, dt)))
+    return integrate(np.zeros(v.shape + (3,)), v, w, dt)
 
 
 def to_current_frame(pts: np.ndarray, motion: np.ndarray) -> np.ndarray:
