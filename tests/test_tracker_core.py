@@ -376,3 +376,23 @@ def test_clear_after_accumulating_forgets_the_static_cells() -> None:
     g.clear()
     g.recentre(np.zeros(2))
     assert np.isinf(g.nearest(pts, 0.0)[0]).all()
+
+
+def test_ego_filter_restarts_on_an_absurd_twist_without_overflow() -> None:
+    """A finite but absurd odometry twist (fuzzed, 1e300 m/s) must not overflow the EKF's
+    covariance into inf/NaN: the filter restarts from the pose and says why."""
+    import warnings
+
+    from giant_tracker.ego import EgoFilter
+
+    p = load_params()
+    ego = EgoFilter(p.ego, p.sensor)
+    ego.update(0.0, np.array([1.0, 2.0, 0.3]), np.array([0.5, 0.1]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                          # no overflow warning either
+        x, cov, why = ego.update(0.1, np.array([1.05, 2.0, 0.31]), np.array([1e300, 1e300]))
+    assert "non-finite prediction" in why
+    assert np.allclose(x, [1.05, 2.0, 0.31]) and np.all(np.isfinite(cov))
+    assert np.array_equal(ego.velocity, np.zeros(2))
+    x, cov, why = ego.update(0.2, np.array([1.1, 2.0, 0.31]), np.array([0.5, 0.0]))
+    assert why == "" and np.all(np.isfinite(x)) and np.all(np.isfinite(cov))

@@ -77,7 +77,14 @@ class EgoFilter:
             Q = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2]) * 4.0
         else:
             Q = G @ np.diag([self.sigma_vel ** 2, self.sigma_vel ** 2]) @ G.T
-        Pp = F @ self.P @ F.T + Q
+        with np.errstate(over="ignore", invalid="ignore"):   # an absurd twist: checked below
+            Pp = F @ self.P @ F.T + Q
+        if not (np.all(np.isfinite(Pp)) and np.all(np.isfinite(xp))):
+            why = (f"odometry twist (v {v:.3g} m/s, w {w:.3g} rad/s) over {dt:.3g} s gives a "
+                   "non-finite prediction")
+            self._start(t, z)
+            self._set_velocity(None)
+            return self.x.copy(), self.P.copy(), why
         nu = z - xp
         nu[2] = wrap(nu[2])
         if math.hypot(nu[0], nu[1]) > self.p.jump_m or abs(nu[2]) > self.p.jump_rad:
