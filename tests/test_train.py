@@ -276,3 +276,28 @@ def test_export_only_works_for_a_checkpoint_copied_without_its_log(tmp_path) -> 
     assert main(["--output-dir", str(alone), "--export-only", str(tmp_path / "export")]) == 0
     assert (tmp_path / "export" / "giant.onnx").stat().st_size > 0
     assert (tmp_path / "export" / "giant.md").exists()
+
+
+def test_matmul_bound_records_every_product_of_the_update() -> None:
+    """The products ``giant_bench train`` times for its bound are exactly the update's FLOPs:
+    a convolution as its im2col products, linear layers and attention as they run."""
+    from giant_local_nav.bench.matmul_bound import Product, matmul_bound, update_products
+    from giant_local_nav.bench.train import update_flops_per_sample
+    from giant_local_nav.network import example_inputs
+
+    obs_cfg = ObservationConfig.default()
+    model = ActorCritic("giant", obs_cfg)
+    obs = example_inputs(obs_cfg, "giant", 8, 16)
+    products = update_products(model, obs)
+    total = sum(count * p.flops for p, count in products.items())
+    assert total == pytest.approx(8 * update_flops_per_sample(model, obs), rel=1e-12)
+    # the temporal encoder's first convolution, by hand: 3 frames x 5 taps -> 32 channels at
+    # 60 output positions per sample; forward, then the weight gradient (its input is data)
+    positions = 8 * ((obs_cfg.beams - 1) // 2 + 1)
+    assert products[Product(positions, 3 * 5, 32)] == 2          # actor and critic
+    assert products[Product(3 * 5, positions, 32)] == 2
+    bound = matmul_bound(model, obs, epochs=10, repeats=1)
+    assert bound["minibatch"] == 8 and bound["products"] == sum(products.values())
+    for kind in ("bf16", "fp32", "best"):
+        assert np.isfinite(bound[f"{kind}_robot_steps_per_s"])
+        assert bound[f"{kind}_robot_steps_per_s"] > 0

@@ -9,6 +9,9 @@ world to restart are not counted).
 forward and backward pass of actor and critic per sample (``torch.utils.flop_counter``)
 times the PPO epochs; ``update_gflop_per_s`` is what the update achieved. A target rate
 needs ``rate x update_mflop_per_robot_step`` MFLOP/s for the update alone.
+``update_matmul_bound``: the same minibatch's matrix products timed alone
+(``matmul_bound``), i.e. the most robot-steps/s any implementation of this network and
+recipe could reach on this machine, even with free collection.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import torch
 from ..training.config import load_train_config
 from ..training.ppo import gae, ppo_update
 from ..training.train import Trainer, pick_device
+from .matmul_bound import matmul_bound
 
 
 def update_flops_per_sample(model, obs: dict[str, torch.Tensor]) -> float:
@@ -58,6 +62,9 @@ def run(rollouts: int = 2) -> dict:
     obs = {k[4:]: torch.as_tensor(v[:256], device=trainer.device)
            for k, v in samples.items() if k.startswith("obs.")}
     mflop = update_flops_per_sample(trainer.model, obs) * p.epochs / 1e6
+    full = {k[4:]: torch.as_tensor(v[:p.minibatch], device="cpu")
+            for k, v in samples.items() if k.startswith("obs.")}
+    bound = matmul_bound(trainer.model.cpu(), full, p.epochs)
     return {"train": {
         "collect_robot_steps_per_s": round(steps / collect_s, 1),
         "end_to_end_robot_steps_per_s": round(steps / (collect_s + update_s), 1),
@@ -65,4 +72,6 @@ def run(rollouts: int = 2) -> dict:
         "ppo_epochs": p.epochs, "device": str(trainer.device), "threads": cfg.threads,
         "update_mflop_per_robot_step": round(mflop, 1),
         "update_gflop_per_s": round(steps * mflop / 1e3 / update_s, 1),
+        "update_robot_steps_per_s": round(steps / update_s, 1),
+        "update_matmul_bound": bound,
     }}
