@@ -169,6 +169,31 @@ def test_shortcut_equals_brute_force_with_edges_and_previous_scan():
         assert got[i, 0] == pytest.approx(best * cmds[i, 0], abs=1e-12), i
 
 
+def test_candidate_rows_are_exactly_the_rows_limit_can_change():
+    """``candidates`` (the controller's skip of robots with nothing within reach) never
+    drops a row the shield would slow: limiting only the candidates gives the commands of
+    limiting every row, for robots near the door and far from it, with the previous scan."""
+    shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2, previous_scan=True,
+                             edge_extension=0.2)
+    rng = np.random.default_rng(5)
+    n = 40
+    poses = np.column_stack([rng.uniform(-2.5, 2.5, n), rng.uniform(-2.5, -0.15, n),
+                             rng.uniform(-math.pi, math.pi, n)])
+    v, w, dt = rng.uniform(0, 1, n), rng.uniform(-1, 1, n), np.full(n, 0.1)
+    motion = unicycle_motion(v, w, dt)
+    scans = np.stack([door_scan(p) for p in poses])
+    old = np.stack([door_scan(p - m) for p, m in zip(poses, motion, strict=True)])  # nearby
+    cmds = np.column_stack([rng.uniform(0, 1, n), rng.uniform(-1, 1, n)])
+    full, slowed = shield.limit(cmds, scans, ANGLES, RMAX, previous=(old, motion))
+    near = shield.candidates(cmds, scans, old, np.abs(v) * dt)
+    assert 0 < near.sum() < n and slowed.any()                  # both kinds of robot occur
+    part = cmds.copy()
+    part[near], _ = shield.limit(cmds[near], scans[near], ANGLES, RMAX,
+                                 previous=(old[near], motion[near]))
+    np.testing.assert_array_equal(part, full)
+    assert not slowed[~near].any()
+
+
 def test_bad_edge_extension_is_named():
     with pytest.raises(ValueError, match="edge extension"):
         CollisionShield(radius=R, margin=0.03, horizon_s=0.2, edge_extension=-0.1)

@@ -141,9 +141,14 @@ class LocalNavigator:
         groups: dict[tuple, list[int]] = {}
         for i, (_, geometry) in self._raw.items():
             groups.setdefault(geometry, []).append(i)
-        for (_, a0, inc, rmin, rmax), robots in groups.items():
-            frames = self.resampler(np.stack([self._raw[i][0] for i in robots]), a0, inc,
-                                    rmin, rmax)
+        for (_, a0, inc, rmin, rmax), robots in groups.items():   # checked in set_scan
+            if len(robots) == 1:                                  # one robot: a view, no copy
+                i = robots[0]
+                self.history.push(self.resampler.resample_checked(self._raw[i][0], a0, inc,
+                                                                  rmin, rmax), i)
+                continue
+            frames = self.resampler.resample_checked(
+                np.stack([self._raw[i][0] for i in robots]), a0, inc, rmin, rmax)
             self.history.push(frames, np.asarray(robots, dtype=np.int64))
         self._raw.clear()
 
@@ -329,24 +334,34 @@ class LocalNavigator:
         assert self.shield is not None
         # after observe(): frames[:, -1] is each robot's scan of this step
         scans, angles = self.history.frames[rows, -1], self.resampler.model_angles()
-        previous = None
+        previous = prev_scans = dt = None
         if self.shield.previous_scan and self.history.frames.shape[1] > 1:
             # the previous frame moved by odometry's twist over the scan interval (unknown
             # interval -> no motion: at start-up the history repeats the first scan)
             dt = self.scan_time[rows] - self.prev_scan_time[rows]
             dt[~np.isfinite(dt)] = 0.0
-            vel = self.velocities[rows]
-            previous = (self.history.frames[rows, -2],
-                        unicycle_motion(vel[:, 0], vel[:, 1], dt))
-        out, slowed = self.shield.limit(cmds, scans, angles, self.cfg.range_max, previous)
-        np.add.at(self.shielded, rows[slowed], 1)
+            prev_scans = self.history.frames[rows, -2]
+        # only robots with something within reach (a chord is no longer than its arc |v| dt)
+        lag = None if dt is None else np.abs(self.velocities[rows, 0]) * dt
+        near = self.shield.candidates(cmds, scans, prev_scans, lag)
+        out = cmds.copy()
+        if near.any():
+            if prev_scans is not None:
+                vel = self.velocities[rows[near]]
+                previous = (prev_scans[near], unicycle_motion(vel[:, 0], vel[:, 1], dt[near]))
+            out[near], slowed = self.shield.limit(cmds[near], scans[near], angles,
+                                                  self.cfg.range_max, previous)
+            np.add.at(self.shielded, rows[near][slowed], 1)
         if self.recovery is None:
             return out
         out = self.recovery.update(rows, now, cmds[:, 0], out, self.poses[rows], scans,
                                    angles, self.cfg.range_max, self.w_max)
         act = self.recovery.active(rows)
         if act.any():
-            prev = None if previous is None else (previous[0][act], previous[1][act])
+            prev = None
+            if prev_scans is not None:
+                vel = self.velocities[rows[act]]
+                prev = (prev_scans[act], unicycle_motion(vel[:, 0], vel[:, 1], dt[act]))
             out[act], _ = self.shield.limit(out[act], scans[act], angles, self.cfg.range_max,
                                             prev)
         return out

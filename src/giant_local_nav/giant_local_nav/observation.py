@@ -306,6 +306,12 @@ class ScanResampler:
         Raises ValueError naming the field for a geometry that cannot be a scan.
         """
         r = self.check(ranges, angle_min, angle_increment, range_min, range_max)
+        return self.resample_checked(r, angle_min, angle_increment, range_min, range_max)
+
+    def resample_checked(self, r: np.ndarray, angle_min: float, angle_increment: float,
+                         range_min: float, range_max: float) -> np.ndarray:
+        """``__call__`` for float32 ranges that ``check`` has already accepted (the
+        controller checks each scan on arrival and resamples at the next step)."""
         plan = self._plan(r.shape[-1], float(angle_min), float(angle_increment))
         no_return = np.float32(self.cfg.range_max)
         good = (r >= range_min) & (r <= range_max)      # False for NaN and +-inf

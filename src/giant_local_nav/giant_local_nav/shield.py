@@ -118,7 +118,9 @@ class CollisionShield:
         need = np.minimum(self.radius + self.margin, np.minimum.reduceat(dist, starts))
         pos = self.sweep(out[rows, 0], out[rows, 1])                             # (R, S, K, 2)
         at = np.searchsorted(rows, b)                                            # (M,)
-        d = np.linalg.norm(pos[at] - pts[:, None, None, :], axis=-1).min(axis=2)  # (M, S)
+        swept = pos[at]                                                          # (M, S, K, 2)
+        dx, dy = swept[..., 0] - pts[:, 0, None, None], swept[..., 1] - pts[:, 1, None, None]
+        d = np.sqrt((dx * dx + dy * dy).min(axis=2))                             # (M, S)
         clear = np.minimum.reduceat(d, starts, axis=0)                           # (R, S)
         ok = clear >= need[:, None] - 1e-9
         ok[:, -1] = True                                                         # v = 0
@@ -126,6 +128,29 @@ class CollisionShield:
         out[rows, 0] *= scale
         slowed[rows] = scale < 1.0
         return out, slowed
+
+    def candidates(self, cmds: np.ndarray, ranges: np.ndarray,
+                   previous_ranges: np.ndarray | None = None,
+                   max_lag: np.ndarray | None = None) -> np.ndarray:
+        """Rows (B,) that ``limit`` could change: a reading (current scan, or the previous
+        one with its points moved by at most ``max_lag`` (B,) m) near enough to matter.
+
+        Why: most of the time nothing is within a robot's reach (``radius + margin +
+        v x horizon``); the caller then skips the exact previous-scan motion and the sweep
+        for that robot. Exact: ``limit`` leaves every other row unchanged, because its own
+        prefilter (``obstacles``' ``within``, with the exact lag <= ``max_lag``) keeps no
+        point of it.
+        """
+        cmds = np.asarray(cmds, dtype=np.float64).reshape(-1, 2)
+        reach = (self.radius + self.margin + self.edge_extension
+                 + np.abs(cmds[:, 0]) * self.horizon_s)
+        r = np.asarray(ranges).reshape(len(cmds), -1)
+        near = (r < reach[:, None]).any(axis=1)           # NaN compares False: no return
+        if previous_ranges is not None:
+            lag = np.zeros(len(cmds)) if max_lag is None else np.asarray(max_lag, np.float64)
+            prev = np.asarray(previous_ranges).reshape(r.shape)
+            near |= (prev < (reach + lag)[:, None]).any(axis=1)
+        return near
 
     def obstacles(self, ranges: np.ndarray, angles: np.ndarray, range_max: float,
                   within: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
