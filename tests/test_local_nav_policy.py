@@ -210,6 +210,45 @@ def _ready_nav(policy, n: int = 2, variant: str = "giant", **kw) -> LocalNavigat
     return nav
 
 
+def test_padded_rows_grow_clear_and_gather() -> None:
+    from giant_local_nav.padded import PaddedRows
+
+    rows = PaddedRows(3, 2, capacity=2)
+    rows.set(0, np.ones((5, 2)))                       # longer than the capacity: grows
+    rows.set(1, np.full((1, 2), 7.0))
+    values, lengths = rows.gather(np.array([1, 0]))
+    assert values.shape == (2, 5, 2) and lengths.tolist() == [1, 5]
+    np.testing.assert_array_equal(values[0, :1], [[7.0, 7.0]])
+    np.testing.assert_array_equal(values[1], np.ones((5, 2)))
+    rows.clear(0)
+    values, lengths = rows.gather(np.array([0, 2]))
+    assert values.shape == (2, 1, 2) and lengths.tolist() == [0, 0]
+
+
+def test_observation_ignores_what_a_shorter_plan_or_fewer_neighbours_left_behind() -> None:
+    """The pre-padded plans and neighbours keep stale entries past each row's length: a
+    robot whose plan and neighbours shrank observes exactly what a fresh controller does,
+    alone or batched with a robot that has more."""
+    rng = np.random.default_rng(4)
+    long_plan = np.column_stack([np.linspace(0, 5, 30), rng.uniform(-1, 1, 30)])
+    short_plan = np.column_stack([np.linspace(0, 5, 6), np.zeros(6)])
+    pts, vel = rng.uniform(-2, 2, (9, 2)), rng.uniform(-1, 1, (9, 2))
+    used = _ready_nav(FakePolicy((0.5, 0.0)), n=2)
+    fresh = _ready_nav(FakePolicy((0.5, 0.0)), n=2)
+    used.set_plan(0, long_plan)
+    used.set_neighbours(0, pts, vel, 10.0)
+    used.observe([0, 1])
+    for nav in (used, fresh):
+        nav.set_plan(0, short_plan)
+        nav.set_neighbours(0, pts[:2], vel[:2], 10.0)
+        nav.set_neighbours(1, pts[2:5], vel[2:5], 10.0)
+    for robots in ([0], [0, 1], [1, 0]):
+        got, want = used.observe(robots)[0], fresh.observe(robots)[0]
+        assert got.keys() == want.keys()
+        for key in got:
+            np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+
+
 def test_controller_drives_all_ready_robots_in_one_call() -> None:
     policy = FakePolicy((0.5, -0.5))
     nav = _ready_nav(policy, n=3)

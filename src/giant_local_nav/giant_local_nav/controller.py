@@ -30,6 +30,7 @@ from .observation import (
     neighbour_graph,
     runtime_pad,
 )
+from .padded import PaddedRows
 from .recovery import DeadlockRecovery
 from .shield import CollisionShield, unicycle_motion
 from .validation import check_beam_count, check_nan_fraction
@@ -104,9 +105,11 @@ class LocalNavigator:
         self.velocities = np.zeros((n, 2))
         self.goals = np.full((n, 2), np.nan)            # NaN: no goal received
         self.plans: list[np.ndarray | None] = [None] * n   # None: none, (0, 2): no path
+        self._plan_rows = PaddedRows(n, 2)                 # the same, padded for observe()
         self.progress = PathProgress(n, cfg.path_window)  # nearest plan point so far
         self.points = [np.zeros((0, 2))] * n          # neighbours' closest points, world
         self.point_velocities = [np.zeros((0, 2))] * n  # their velocities, world
+        self._neighbour_rows = PaddedRows(n, 4)           # both, padded for observe()
         self._raw: dict[int, tuple[np.ndarray, tuple]] = {}   # scans not yet resampled
         self.counts: Counter[Status] = Counter()
         self.shield = shield                  # None: the policy's commands go out unlimited
@@ -170,6 +173,7 @@ class LocalNavigator:
         if old is None or not np.array_equal(old, pts):   # a re-sent plan keeps the progress
             self.progress.reset(i)
         self.plans[i] = pts
+        self._plan_rows.set(i, pts)
 
     def set_goal(self, i: int, goal: Sequence[float]) -> None:
         """Final goal (x, y) in the map frame."""
@@ -190,6 +194,7 @@ class LocalNavigator:
         if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(vel))):
             raise ValueError("x, y, vx, vy: neighbour points and velocities must be finite")
         self.points[i], self.point_velocities[i], self.neighbours_time[i] = pts, vel, t
+        self._neighbour_rows.set(i, np.concatenate([pts, vel], axis=1))
 
     def invalidate(self, i: int, what: str) -> None:
         """Forget robot ``i``'s ``what`` (scan, odom, plan, goal, neighbours): its last
@@ -202,6 +207,7 @@ class LocalNavigator:
             self.odom_time[i] = np.nan
         elif what == "plan":
             self.plans[i] = None
+            self._plan_rows.clear(i)
         elif what == "goal":
             self.goals[i] = np.nan
             self.at_goal[i] = False
@@ -274,24 +280,18 @@ class LocalNavigator:
         idx = np.asarray(robots, dtype=np.int64)
         m = len(idx)
         poses = self.poses[idx]
-        plans = [self.plans[i] for i in idx]
-        lengths = np.array([len(p) for p in plans])
-        paths = np.zeros((m, int(lengths.max()), 2))
-        for j, p in enumerate(plans):
-            paths[j, :len(p)] = p
+        paths, lengths = self._plan_rows.gather(idx)         # ready: every plan non-empty
         target = self.progress.target(paths, poses, self.cfg.horizon, lengths, rows=idx)
         graph = None
         if self.needs_graph:
-            counts = [len(self.points[i]) if self.use_neighbours else 0 for i in idx]
-            k = max(counts, default=0)
-            pts = np.zeros((m, k, 2))
-            vel = np.zeros((m, k, 2))
-            valid = np.zeros((m, k), bool)
-            for j, (i, c) in enumerate(zip(idx, counts, strict=True)):
-                if c:
-                    pts[j, :c], vel[j, :c], valid[j, :c] = (self.points[i],
-                                                            self.point_velocities[i], True)
-            full = neighbour_graph(pts, vel, poses, self.cfg, valid, pad_to=max(k, 1))
+            rows, counts = self._neighbour_rows.gather(idx)
+            if not self.use_neighbours:
+                counts = np.zeros(m, dtype=np.int64)
+            k = int(counts.max(initial=0))
+            rows = rows[:, :k]
+            valid = np.arange(k)[None, :] < counts[:, None]
+            full = neighbour_graph(rows[..., :2], rows[..., 2:], poses, self.cfg, valid,
+                                   pad_to=max(k, 1))
             pad = runtime_pad(full.counts, self.cfg)   # real nodes come first: drop the rest
             graph = NeighbourGraph(full.nodes[:, :pad], full.mask[:, :pad], full.counts)
         obs = build_observation(self.cfg, self.variant, self.history.frames[idx], poses,
