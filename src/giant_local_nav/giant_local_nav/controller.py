@@ -230,8 +230,7 @@ class LocalNavigator:
             np.isnan(st), np.abs(now - st) > limit, np.isnan(ot), np.abs(now - ot) > limit,
             np.isnan(goals[:, 0]), np.array([p is None for p in plans]),
             np.array([p is not None and len(p) == 0 for p in plans]),
-            self._plan_for_old_goal(plans, goals),
-            self._off_plan(idx, plans),
+            *self._plan_checks(idx, goals),
             self._at_goal(idx, goals),
         ]
         if self.use_neighbours:
@@ -241,28 +240,30 @@ class LocalNavigator:
             code[(code == 0) & cond] = k
         return [_ORDER[c] for c in code]
 
-    def _plan_for_old_goal(self, plans: list, goals: np.ndarray) -> np.ndarray:
-        """The plan ends farther than ``plan_goal_tolerance`` from the current goal: it was
-        made for the previous goal and the planner has not answered the new one yet."""
-        if not math.isfinite(self.plan_goal_tolerance):
-            return np.zeros(len(plans), dtype=bool)
-        ends = np.array([p[-1] if p is not None and len(p) else (np.nan, np.nan)
-                         for p in plans]).reshape(-1, 2)
-        return np.hypot(*(ends - goals).T) > self.plan_goal_tolerance   # NaN -> False
+    def _plan_checks(self, idx: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(plan for an old goal, off the plan) of robots ``idx``; False without a plan.
 
-    def _off_plan(self, idx: np.ndarray, plans: list) -> np.ndarray:
-        """Farther than ``max_plan_distance`` from every point of the plan: the pose or the
-        plan is wrong (garbage odometry, a plan made for another start); the planner replans
-        long before a working robot gets this far (planner.yaml replan.distance)."""
-        out = np.zeros(len(plans), dtype=bool)
-        if not math.isfinite(self.max_plan_distance):
-            return out
-        with np.errstate(over="ignore"):             # a 1e200 m pose squares to inf: off plan
-            for j, (i, p) in enumerate(zip(idx, plans, strict=True)):
-                if p is not None and len(p):
-                    d2 = np.square(p - self.poses[i, :2]).sum(axis=1).min()
-                    out[j] = not d2 <= self.max_plan_distance ** 2
-        return out
+        Plan for an old goal: the plan ends farther than ``plan_goal_tolerance`` from the
+        current goal: it was made for the previous goal and the planner has not answered
+        the new one yet. Off the plan: farther than ``max_plan_distance`` from every point
+        of the plan: the pose or the plan is wrong (garbage odometry, a plan made for
+        another start); the planner replans long before a working robot gets this far
+        (planner.yaml replan.distance)."""
+        old = np.zeros(len(idx), dtype=bool)
+        off = np.zeros(len(idx), dtype=bool)
+        if not (math.isfinite(self.plan_goal_tolerance) or math.isfinite(self.max_plan_distance)):
+            return old, off
+        paths, lengths = self._plan_rows.gather(idx)
+        has = lengths > 0
+        if math.isfinite(self.plan_goal_tolerance):
+            ends = paths[np.arange(len(idx)), np.maximum(lengths - 1, 0)]
+            old = has & (np.hypot(*(ends - goals).T) > self.plan_goal_tolerance)  # NaN: False
+        if math.isfinite(self.max_plan_distance):
+            with np.errstate(over="ignore", invalid="ignore"):   # a 1e200 m pose: off plan
+                d2 = np.square(paths - self.poses[idx, None, :2]).sum(axis=2)
+                d2[np.arange(paths.shape[1])[None, :] >= lengths[:, None]] = np.inf
+                off = has & ~(d2.min(axis=1) <= self.max_plan_distance ** 2)
+        return old, off
 
     def _at_goal(self, idx: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """Within the goal tolerance, or within tolerance + hysteresis once reached: a robot
