@@ -58,6 +58,31 @@ def test_torch_onnx_parity(exported, variant) -> None:
         np.testing.assert_allclose(got, ref, atol=1e-5, rtol=0)
 
 
+@pytest.mark.parametrize("beams", [120, 121, 90, 64])
+@pytest.mark.parametrize("frames", [1, 3])
+def test_lidar_encoder_training_form_is_the_conv1d_layers(beams, frames) -> None:
+    """The encoder's torch forward (im2col + channels-last 2-D layers, for speed) computes
+    the Conv1d/MaxPool layers' function and gradients from the same weights, odd lengths
+    included; its index buffer is not part of the checkpointed state."""
+    from giant_local_nav.network import LidarEncoder
+
+    torch.manual_seed(beams + frames)
+    enc = LidarEncoder(frames, beams, NetConfig())
+    assert "_patches" not in enc.state_dict()
+    x = torch.rand(9, 3, beams)[:, -frames:]                # a slice, as the backbone's
+    grads = []
+    for form in (lambda f: enc.fc(enc.conv(f)), enc):
+        enc.zero_grad()
+        out = form(x)
+        (out * torch.linspace(-1, 1, out.shape[1])).sum().backward()
+        grads.append((out.detach(), [p.grad.clone() for p in enc.parameters()]))
+    (ref, ref_grads), (got, got_grads) = grads
+    assert ref.abs().max() > 0.01
+    torch.testing.assert_close(got, ref, atol=1e-6, rtol=1e-5)
+    for g, r in zip(got_grads, ref_grads, strict=True):
+        torch.testing.assert_close(g, r, atol=1e-5, rtol=1e-4)
+
+
 def test_outputs_within_action_ranges(exported) -> None:
     model, _ = exported["giant"]
     with torch.no_grad():

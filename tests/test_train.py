@@ -292,10 +292,17 @@ def test_matmul_bound_records_every_product_of_the_update() -> None:
     total = sum(count * p.flops for p, count in products.items())
     assert total == pytest.approx(8 * update_flops_per_sample(model, obs), rel=1e-12)
     # the temporal encoder's first convolution, by hand: 3 frames x 5 taps -> 32 channels at
-    # 60 output positions per sample; forward, then the weight gradient (its input is data)
+    # 60 output positions per sample (an im2col product in training); forward, then the
+    # weight gradient (its input is data, so no input gradient)
     positions = 8 * ((obs_cfg.beams - 1) // 2 + 1)
     assert products[Product(positions, 3 * 5, 32)] == 2          # actor and critic
-    assert products[Product(3 * 5, positions, 32)] == 2
+    assert products[Product(32, positions, 3 * 5)] == 2
+    # the second convolutions (32 -> 32 channels, 3 taps, 30 positions) stay convolutions:
+    # forward, input gradient, weight gradient, in all four encoders
+    half = positions // 2
+    assert products[Product(half, 32 * 3, 32)] == 4
+    assert products[Product(half, 32, 32 * 3)] == 4
+    assert products[Product(32 * 3, half, 32)] == 4
     bound = matmul_bound(model, obs, epochs=10, repeats=1)
     assert bound["minibatch"] == 8 and bound["products"] == sum(products.values())
     for kind in ("bf16", "fp32", "best"):

@@ -85,6 +85,14 @@ class LidarEncoder(nn.Module):
             nn.ReLU(),
             MaxPool2x(),
         )
+        conv1 = self.conv[0]
+        (k1,), (s1,), (p1,) = conv1.kernel_size, conv1.stride, conv1.padding
+        out1 = (beams + 2 * p1 - k1) // s1 + 1
+        taps = s1 * torch.arange(out1)[:, None, None] + torch.arange(k1)[None, None, :] - p1
+        # flat input index of (output position, frame, tap), wrapped around the ring
+        patches = torch.arange(in_frames)[None, :, None] * beams + taps % beams
+        self.register_buffer("_patches", patches.reshape(-1), persistent=False)
+        self._taps = in_frames * k1
         length = ((beams - 1) // 2 + 1) // 2 // 2
         if length < 1:
             raise ValueError(f"the LiDAR encoder needs >= 4 beams, got {beams}")
@@ -92,7 +100,28 @@ class LidarEncoder(nn.Module):
                                 nn.ReLU())
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.fc(self.conv(frames))
+        if torch.onnx.is_in_onnx_export():
+            return self.fc(self.conv(frames))       # the graph every shipped model has
+        return self.fc(self._channels_last(frames))
+
+    def _channels_last(self, frames: torch.Tensor) -> torch.Tensor:
+        """``self.conv`` from the same weights in a faster form for torch on CPU, identical
+        up to float rounding: the first convolution as one matrix product of the gathered
+        input patches (im2col; the circular wrap is in ``_patches``), whose (B, L, C)
+        result is already a channels-last (B, C, 1, L) view; then 2-D pooling and the second
+        convolution on channels-last tensors. Measured on the training minibatch: the
+        encoder's forward + backward about 30 % faster than the 1-D layers (1-D and NCL 2-D
+        max-pooling and a one-channel convolution are slow in oneDNN)."""
+        conv1, conv2 = self.conv[0], self.conv[3]
+        b, length = frames.shape[0], self._patches.shape[0] // self._taps
+        patches = frames.reshape(b, -1)[:, self._patches].view(b * length, self._taps)
+        h = torch.addmm(conv1.bias, patches, conv1.weight.reshape(conv1.out_channels, -1).t())
+        h = h.view(b, 1, length, conv1.out_channels).permute(0, 3, 1, 2)   # (B, C, 1, L)
+        h = nn.functional.max_pool2d(nn.functional.relu(h), (1, 2))
+        (p2,) = conv2.padding
+        h = torch.cat([h[..., -p2:], h, h[..., :p2]], dim=-1)               # circular
+        h = nn.functional.relu(nn.functional.conv2d(h, conv2.weight.unsqueeze(2), conv2.bias))
+        return nn.functional.max_pool2d(h, (1, 2)).contiguous()   # (B, C, 1, L): fc flattens
 
 
 class NeighbourEncoder(nn.Module):
