@@ -142,9 +142,13 @@ class Trainer:
             for k, v in env.obs.items():
                 buf[k][t] = v
             alive[t] = env.alive
-            a, lp, v = self.policy(env.obs)
-            actions[t], logp[t], values[t] = a, lp, v
-            s = env.step(a)
+            # only the slots that act: worlds hold fewer robots than slots (plus: 4-8 of 24)
+            # and finished robots wait for their world to restart; the rest stay zero
+            idx = np.flatnonzero(alive[t])
+            if len(idx):
+                actions[t, idx], logp[t, idx], values[t, idx] = self.policy(
+                    {k: v[idx] for k, v in env.obs.items()})
+            s = env.step(actions[t])
             rewards[t], terminal[t], truncated[t] = s.reward, s.terminal, s.truncated
             if s.final_obs is not None:
                 boot[t, s.final_idx] = self.value(s.final_obs)
@@ -159,8 +163,13 @@ class Trainer:
         for _ in range(bc.rollout_steps):
             alive = env.alive
             expert = env.expert_actions()
-            with torch.no_grad():
-                mine = self.model.actor(as_tensors(env.obs, self.device)).cpu().numpy()
+            mine = np.zeros_like(expert)               # the actor drives the alive slots only
+            idx = np.flatnonzero(alive)
+            if len(idx):
+                with torch.no_grad():
+                    mine[idx] = self.model.actor(as_tensors({k: v[idx] for k, v in
+                                                             env.obs.items()},
+                                                            self.device)).cpu().numpy()
             use_expert = self.rng.random(len(expert)) < beta
             obs_list.append({k: v[alive] for k, v in env.obs.items()})
             labels.append(expert[alive].astype(np.float32))
