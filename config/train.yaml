@@ -36,7 +36,7 @@ ppo:                           # paper, Table I (+ rollout and minibatch sizes: 
   minibatch: 4096
   max_grad_norm: 0.5
   critic_warmup_updates: 5     # value-only updates after the BC warm start (ours)
-  robot_steps: 4.5e+6          # PPO budget in robot-steps (about 2.3 h at ~550/s on 2 cores)
+  robot_steps: 4.5e+6          # PPO budget in robot-steps (about 1.6 h at ~790/s on 2 cores)
   init_log_std: -2.3           # action std exp(-2.3) = 0.1 when PPO starts from the BC actor (ours)
 bc:                            # behaviour-cloning / DAgger warm start from a privileged expert (ours)
   expert: nh-orca              # nh-orca (the baseline, true states) | potential_field (built-in controller)
