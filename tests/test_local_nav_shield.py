@@ -161,3 +161,40 @@ def test_near_return_shortcut_equals_checking_every_return():
                     best = s
                     break
             assert got[i, 0] == pytest.approx(best * cmds[i, 0], abs=1e-12), i
+
+
+def test_navigator_shield_skip_matches_limiting_every_robot():
+    """The navigator limits only robots with something within reach (``candidates``); with
+    the previous scan on, including scan stamps out of order (negative interval), its
+    commands equal the shield's on every robot with the same previous scans and motions."""
+    from giant_local_nav.shield import unicycle_motion
+
+    shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2, previous_scan=True,
+                             edge_extension=0.2)
+    rng = np.random.default_rng(7)
+    n = 24
+    nav = LocalNavigator(n, FullSpeed(), CFG, "giant", goal_tolerance=0.05,
+                         stale_timeout_s=5.0, shield=shield)
+    old_d, new_d = rng.uniform(0.25, 1.2, n), rng.uniform(0.25, 1.2, n)
+    stamps = rng.choice([0.1, -0.1, 0.0], n)                    # dt of the second scan
+    vel = np.column_stack([rng.uniform(0, 1, n), rng.uniform(-1, 1, n)])
+    for i in range(n):
+        nav.set_scan(i, wall_ahead(old_d[i]), -math.pi, 2 * math.pi / CFG.beams, 0.0,
+                     CFG.range_max, 1.0)
+        nav.set_odom(i, (0.0, 0.0, 0.0), vel[i], 1.0)
+        nav.set_goal(i, (5.0, 0.0))
+        nav.set_plan(i, np.column_stack([np.linspace(0, 5, 15), np.zeros(15)]))
+        nav.set_neighbours(i, np.zeros((0, 2)), np.zeros((0, 2)), 1.0)
+    nav.step(list(range(n)), 1.0)
+    for i in range(n):
+        nav.set_scan(i, wall_ahead(new_d[i]), -math.pi, 2 * math.pi / CFG.beams, 0.0,
+                     CFG.range_max, 1.0 + stamps[i])
+    cmds, status = nav.step(list(range(n)), 1.0)
+    assert set(status) == {Status.OK}
+    motion = unicycle_motion(vel[:, 0], vel[:, 1], stamps)
+    want, slowed = shield.limit(np.tile([CFG.v_max, 0.0], (n, 1)),
+                                np.stack([wall_ahead(d) for d in new_d]), ANGLES,
+                                CFG.range_max,
+                                (np.stack([wall_ahead(d) for d in old_d]), motion))
+    assert slowed.any() and not slowed.all()
+    np.testing.assert_array_equal(cmds, want)

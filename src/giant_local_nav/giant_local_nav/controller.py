@@ -343,7 +343,7 @@ class LocalNavigator:
             dt[~np.isfinite(dt)] = 0.0
             prev_scans = self.history.frames[rows, -2]
         # only robots with something within reach (a chord is no longer than its arc |v| dt)
-        lag = None if dt is None else np.abs(self.velocities[rows, 0]) * dt
+        lag = None if dt is None else np.abs(self.velocities[rows, 0] * dt)   # dt may be < 0
         near = self.shield.candidates(cmds, scans, prev_scans, lag)
         out = cmds.copy()
         if near.any():
