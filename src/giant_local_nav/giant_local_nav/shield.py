@@ -91,9 +91,7 @@ class CollisionShield:
         out, slowed = cmds.copy(), np.zeros(len(cmds), dtype=bool)
         if not len(cmds):
             return out, slowed
-        # A point farther than keep + the arc length v * horizon cannot be reached by any
-        # sweep point (each lies within v * horizon of the start): only the near ones count.
-        reach = self.radius + self.margin + np.abs(cmds[:, 0]) * self.horizon_s
+        reach = self.reach(cmds[:, 0])                  # only points nearer than this count
         scans = np.asarray(ranges).reshape(len(cmds), -1)
         if previous is None:
             b, pts = self.obstacles(scans, angles, range_max, within=reach)
@@ -129,6 +127,12 @@ class CollisionShield:
         slowed[rows] = scale < 1.0
         return out, slowed
 
+    def reach(self, v: np.ndarray) -> np.ndarray:
+        """Distance (B,) within which a point can matter to a robot commanded forward speed
+        ``v``: every sweep point lies within ``|v| x horizon`` of the start, and a point
+        farther than ``radius + margin`` from all of them never limits it."""
+        return self.radius + self.margin + np.abs(v) * self.horizon_s
+
     def candidates(self, cmds: np.ndarray, ranges: np.ndarray,
                    previous_ranges: np.ndarray | None = None,
                    max_lag: np.ndarray | None = None) -> np.ndarray:
@@ -142,8 +146,7 @@ class CollisionShield:
         point of it.
         """
         cmds = np.asarray(cmds, dtype=np.float64).reshape(-1, 2)
-        reach = (self.radius + self.margin + self.edge_extension
-                 + np.abs(cmds[:, 0]) * self.horizon_s)
+        reach = self.reach(cmds[:, 0]) + self.edge_extension   # an edge point: that far on
         r = np.asarray(ranges).reshape(len(cmds), -1)
         near = (r < reach[:, None]).any(axis=1)           # NaN compares False: no return
         if previous_ranges is not None:
