@@ -308,3 +308,28 @@ def test_matmul_bound_records_every_product_of_the_update() -> None:
     for kind in ("bf16", "fp32", "best"):
         assert np.isfinite(bound[f"{kind}_robot_steps_per_s"])
         assert bound[f"{kind}_robot_steps_per_s"] > 0
+
+
+def test_collection_runs_the_policy_on_acting_slots_only(tmp_path):
+    """Worlds hold fewer robots than slots and finished robots wait for their world to
+    restart: the policy sees exactly the alive slots, each with its own observation, and
+    the others keep zero actions, log-probabilities and values."""
+    tr = Trainer(tiny_config(tmp_path), tmp_path, torch.device("cpu"))
+    calls = []
+    inner = tr.policy
+
+    def spy(obs):
+        calls.append({k: v.copy() for k, v in obs.items()})
+        return inner(obs)
+
+    tr.policy = spy
+    ro = tr.collect(8)
+    assert len(calls) == 8
+    assert 0 < ro.alive.sum() < ro.alive.size                     # some slots idle
+    for t, obs in enumerate(calls):
+        idx = np.flatnonzero(ro.alive[t])
+        assert len(obs["scans"]) == len(idx)
+        np.testing.assert_array_equal(obs["scans"], ro.obs["scans"][t, idx])
+    idle = ~ro.alive
+    assert not ro.actions[idle].any() and not ro.logp[idle].any() and not ro.values[idle].any()
+    assert np.all(ro.logp[ro.alive] != 0.0)
