@@ -306,8 +306,11 @@ class TrackerNode(Node):
         header = Header(stamp=msg.header.stamp, frame_id=best.frame)
         io.last_stamp, io.last_cloud = t, cloud_message(header, result)
         io.cloud_pub.publish(io.last_cloud)
-        io.marker_pub.publish(marker_message(header, result, self.params.sensor.robot_radius,
-                                             self.params.node.marker_height_m))
+        # The markers are for RViz: built and sent only while someone subscribes (they were
+        # a sixth of this node's CPU in giant_bench e2e, with no subscriber at all).
+        if io.marker_pub.get_subscription_count() > 0:
+            io.marker_pub.publish(marker_message(header, result, self.params.sensor.robot_radius,
+                                                 self.params.node.marker_height_m))
 
     def _on_map(self, msg: OccupancyGrid) -> None:
         try:
