@@ -335,7 +335,7 @@ class LocalNavigator:
         assert self.shield is not None
         # after observe(): frames[:, -1] is each robot's scan of this step
         scans, angles = self.history.frames[rows, -1], self.resampler.model_angles()
-        previous = prev_scans = dt = None
+        prev_scans = dt = None
         if self.shield.previous_scan and self.history.frames.shape[1] > 1:
             # the previous frame moved by odometry's twist over the scan interval (unknown
             # interval -> no motion: at start-up the history repeats the first scan)
@@ -346,12 +346,23 @@ class LocalNavigator:
         lag = None if dt is None else np.abs(self.velocities[rows, 0] * dt)   # dt may be < 0
         near = self.shield.candidates(cmds, scans, prev_scans, lag)
         out = cmds.copy()
+        motion = np.zeros((len(rows), 3))
+        moved = np.zeros(len(rows), dtype=bool)       # motion computed (once per robot)
+
+        def previous_of(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+            """The previous scans of ``sel`` and their motions since (None: not checked)."""
+            if prev_scans is None:
+                return None
+            todo = sel & ~moved
+            if todo.any():
+                vel = self.velocities[rows[todo]]
+                motion[todo] = unicycle_motion(vel[:, 0], vel[:, 1], dt[todo])
+                moved[todo] = True
+            return prev_scans[sel], motion[sel]
+
         if near.any():
-            if prev_scans is not None:
-                vel = self.velocities[rows[near]]
-                previous = (prev_scans[near], unicycle_motion(vel[:, 0], vel[:, 1], dt[near]))
             out[near], slowed = self.shield.limit(cmds[near], scans[near], angles,
-                                                  self.cfg.range_max, previous)
+                                                  self.cfg.range_max, previous_of(near))
             np.add.at(self.shielded, rows[near][slowed], 1)
         if self.recovery is None:
             return out
@@ -359,12 +370,8 @@ class LocalNavigator:
                                    angles, self.cfg.range_max, self.w_max)
         act = self.recovery.active(rows)
         if act.any():
-            prev = None
-            if prev_scans is not None:
-                vel = self.velocities[rows[act]]
-                prev = (prev_scans[act], unicycle_motion(vel[:, 0], vel[:, 1], dt[act]))
             out[act], _ = self.shield.limit(out[act], scans[act], angles, self.cfg.range_max,
-                                            prev)
+                                            previous_of(act))
         return out
 
     @property
