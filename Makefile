@@ -3,7 +3,7 @@ SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.giant-setup-stamp
-PKGS := giant_sim giant_planner giant_tracker giant_local_nav
+PKGS := giant_common giant_sim giant_planner giant_tracker giant_local_nav giant_experiments giant_bringup
 # Everything started from this Makefile keeps DDS traffic on the loopback interface.
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PATH := $(abspath $(VENV))/bin:$(PATH)

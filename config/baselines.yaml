@@ -1,6 +1,6 @@
-# Tunables of the NH-ORCA and GA3C-CADRL baselines (giant_local_nav.baselines).
+# Tunables of the NH-ORCA and GA3C-CADRL baselines (giant_experiments.baselines).
 # Robot size, limits and dt come from robot.yaml; only what is specific to a baseline is here.
-# Read by giant_local_nav.baselines.config.load_baseline_config (the cores' defaults) and
+# Read by giant_experiments.baselines.config.load_baseline_config (the cores' defaults) and
 # usable as a ROS parameter file by any node that runs a baseline (nested keys become
 # nh_orca.tracking_time_s, ...).
 /**:

@@ -20,7 +20,7 @@ model: ""                    # ONNX file; "" = the shipped share/giant_local_nav
 neighbours: tracker          # tracker (tracker_node -> tracked_clusters) | none (no GNN input)
 output_dir: results/bringup  # <output_dir>/<output_name>.json, .png, .gif and logs/
 output_name: bringup
-record: ""                   # MCAP file of every topic (giant_sim.record); "" = no recording
+record: ""                   # MCAP file of every topic (giant_bringup.record); "" = no recording
 diagnostics_period_s: 0.25   # local_nav_node's /diagnostics (the runner's readiness signal)
 timeouts:                    # wall-clock seconds
   ready_s: 90.0              # from starting the children until every node is ready

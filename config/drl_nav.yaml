@@ -1,7 +1,7 @@
 # The DRL-Nav baseline (Long et al. 2018, "Towards optimally decentralized multi-robot
 # collision avoidance via deep reinforcement learning"), retrained with giant_train
 # (`giant_train --variant drl_nav`). This file is the one source of its observation, network
-# and reward: training reads it, and the run-time policy (giant_local_nav.baselines.drl_nav)
+# and reward: training reads it, and the run-time policy (giant_experiments.baselines.drl_nav)
 # checks a model's metadata against it. Robot limits, dt and the running-target horizon H
 # come from robot.yaml; PPO / DAgger hyperparameters from train.yaml (shared with GIANT).
 # Usable as a ROS parameter file (nested keys become observation.beams, ...).

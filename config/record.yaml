@@ -1,4 +1,4 @@
-# giant_record (giant_sim.record: every topic -> MCAP) and giant_topic (giant_sim.topic_tool:
+# giant_record (giant_bringup.record: every topic -> MCAP) and giant_topic (giant_bringup.topic_tool:
 # list / echo / hz / info on the PyPI wheels, which have no ros2 CLI).
 giant_record:
   ros__parameters:

@@ -2,7 +2,7 @@
 
 DDS stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) and every test session gets
 its own ROS_DOMAIN_ID so that concurrent runs on one host never see each other's topics: a
-domain *claimed* with a lock file (giant_sim.domain), not derived from the pid, which
+domain *claimed* with a lock file (giant_common.domain), not derived from the pid, which
 collided. Both are set before anything imports rclpy.
 """
 
@@ -15,7 +15,7 @@ from pathlib import Path
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("GIANT_CONFIG_DIR", str(Path(__file__).resolve().parents[1] / "config"))
 
-from giant_sim.domain import ensure_domain_env  # noqa: E402 - after the environment is set
+from giant_common.domain import ensure_domain_env  # noqa: E402 - after the environment is set
 
 ensure_domain_env()
 

@@ -37,7 +37,7 @@ CASES = (
 def random_giant_model(directory: Path) -> Path:
     """A randomly initialised GIANT actor (torch seed 0) exported to ONNX in ``directory``."""
     import torch
-    from giant_local_nav.network import ActorCritic, export_onnx
+    from giant_experiments.network import ActorCritic, export_onnx
 
     path = directory / "giant_seed0.onnx"
     if not path.exists():
@@ -56,8 +56,8 @@ def digest(a: np.ndarray) -> str:
 
 def run_case(case: tuple, model_dir: Path) -> dict:
     """One case's results: records, summary and trajectory/status hashes."""
-    from giant_local_nav.evaluation.harness import EpisodeSpec, run_episode
-    from giant_local_nav.evaluation.methods import make_policy
+    from giant_experiments.evaluation.harness import EpisodeSpec, run_episode
+    from giant_experiments.evaluation.methods import make_policy
 
     method, scenario, agents, seed, neighbours, max_time = case
     model = random_giant_model(model_dir) if method.startswith("giant") else None
@@ -72,7 +72,7 @@ def run_case(case: tuple, model_dir: Path) -> dict:
 def main() -> int:
     import tempfile
 
-    from giant_sim.atomic import write_json
+    from giant_common.atomic import write_json
 
     with tempfile.TemporaryDirectory() as d:
         out = [run_case(c, Path(d)) for c in CASES]

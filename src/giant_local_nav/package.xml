@@ -2,20 +2,18 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>giant_local_nav</name>
-  <version>0.1.0</version>
-  <description>GIANT learned local navigation policy (ONNX), training, baselines and evaluation.</description>
+  <version>0.2.0</version>
+  <description>GIANT runtime: observation, ONNX policy, safety layer and local_nav_node (no torch).</description>
   <maintainer email="dev@giant-nav.example">GIANT developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>giant_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>giant_sim</exec_depend>
-  <exec_depend>giant_planner</exec_depend>
-  <exec_depend>giant_tracker</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

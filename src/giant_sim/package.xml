@@ -2,18 +2,20 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>giant_sim</name>
-  <version>0.1.0</version>
-  <description>Multi-robot differential-drive simulator (pymunk contacts, vectorised LiDAR) for GIANT.</description>
+  <version>0.2.0</version>
+  <description>Multi-robot differential-drive simulator (pymunk contacts, vectorised LiDAR) and sim_node for GIANT.</description>
   <maintainer email="dev@giant-nav.example">GIANT developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>giant_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -2,22 +2,17 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>giant_tracker</name>
-  <version>0.1.0</version>
-  <description>LiDAR dynamic-cluster detection and tracking for GIANT.</description>
+  <version>0.2.0</version>
+  <description>LiDAR cluster detection and Kalman tracking of the other robots for GIANT.</description>
   <maintainer email="dev@giant-nav.example">GIANT developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>giant_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>builtin_interfaces</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,27 +1,25 @@
 """ament_python package giant_tracker: installable by colcon (ros2 run) and by pip (venv PATH)."""
 
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = "giant_tracker"
 
 setup(
     name=PACKAGE,
-    version="0.1.0",
+    version="0.2.0",
     packages=find_packages(exclude=["test"]),
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
-        ("share/" + PACKAGE + "/config/scenarios", glob("config/scenarios/*.yaml")),
     ],
     include_package_data=True,
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="GIANT developers",
     maintainer_email="dev@giant-nav.example",
-    description="LiDAR dynamic-cluster detection and tracking for GIANT.",
+    description=(
+        "LiDAR cluster detection and Kalman tracking of the other robots for GIANT."
+    ),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

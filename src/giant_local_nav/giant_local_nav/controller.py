@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .observation import (
+from giant_local_nav.observation import (
     NeighbourGraph,
     ObservationConfig,
     PathProgress,
@@ -30,10 +30,10 @@ from .observation import (
     neighbour_graph,
     runtime_pad,
 )
-from .padded import PaddedRows
-from .recovery import DeadlockRecovery
-from .shield import CollisionShield, unicycle_motion
-from .validation import check_beam_count, check_nan_fraction
+from giant_local_nav.padded import PaddedRows
+from giant_local_nav.recovery import DeadlockRecovery
+from giant_local_nav.shield import CollisionShield, unicycle_motion
+from giant_local_nav.validation import check_beam_count, check_nan_fraction
 
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
 

@@ -4,8 +4,8 @@ sim_node publishes."""
 
 from __future__ import annotations
 
-from giant_sim.lidar import beam_layout
-from giant_sim.params import LidarParams
+from giant_common.lidar_beams import beam_layout
+from giant_common.robot import LidarParams
 
 
 def sim_scan_geometry(spec: LidarParams) -> tuple[float, float, float, float]:

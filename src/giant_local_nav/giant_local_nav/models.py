@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .params import check_variant
+from giant_local_nav.params import check_variant
 
 PACKAGE = "giant_local_nav"
 

@@ -23,10 +23,10 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist
+from giant_common.executor import spin
+from giant_common.robot import shared_params
+from giant_common.throttle import Throttle
 from giant_planner.params import node_defaults as planner_defaults
-from giant_sim.executor import spin
-from giant_sim.params import ConfigError, shared_params
-from giant_sim.throttle import Throttle
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
@@ -36,15 +36,16 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 
-from . import diagnostics
-from .controller import ERRORS, LocalNavigator, Status
-from .lockstep import InputSync
-from .models import ModelError, resolve_model
-from .observation import ObservationConfig
-from .onnx_policy import OnnxPolicy, expected_signature
-from .params import NODE_NAME, from_block, local_nav_params
-from .recovery import Phase
-from .validation import check_frame, check_quaternion
+from giant_common.config import ConfigError
+from giant_local_nav import diagnostics
+from giant_local_nav.controller import ERRORS, LocalNavigator, Status
+from giant_local_nav.lockstep import InputSync
+from giant_local_nav.models import ModelError, resolve_model
+from giant_local_nav.observation import ObservationConfig
+from giant_local_nav.onnx_policy import OnnxPolicy, expected_signature
+from giant_local_nav.params import NODE_NAME, from_block, local_nav_params
+from giant_local_nav.recovery import Phase
+from giant_local_nav.validation import check_frame, check_quaternion
 
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -397,7 +398,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     try:
-        spin(node)      # EventsExecutor: half the CPU per control cycle (giant_sim.executor)
+        spin(node)      # EventsExecutor: half the CPU per control cycle (giant_common.executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -42,10 +42,11 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
-from giant_sim.lidar import beam_layout
-from giant_sim.params import ConfigError, LidarParams, shared_params
+from giant_common.lidar_beams import beam_layout
+from giant_common.robot import LidarParams, shared_params
 
-from .params import VARIANTS, check_variant, local_nav_params
+from giant_common.config import ConfigError
+from giant_local_nav.params import VARIANTS, check_variant, local_nav_params
 
 LAYOUT_VERSION = 1
 """Version of the observation layout above; stored in every exported model."""

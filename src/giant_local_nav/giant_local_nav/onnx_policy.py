@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 import onnxruntime as ort
 
-from .models import ModelError
-from .observation import OUTPUT_NAME, ObservationConfig
+from giant_local_nav.models import ModelError
+from giant_local_nav.observation import OUTPUT_NAME, ObservationConfig
 
 
 def _fmt(shape: tuple) -> str:

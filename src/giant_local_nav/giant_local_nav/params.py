@@ -3,7 +3,7 @@
 ``local_nav.yaml`` is the node's ROS parameter file and, read here, the defaults of the cores
 (observation builder, policy, benchmark, training), so a value lives in exactly one place.
 Robot limits, LiDAR geometry and the horizon H are taken from ``robot.yaml`` through
-``giant_sim.params.shared_params`` instead of being repeated.
+``giant_common.robot.shared_params`` instead of being repeated.
 """
 
 from __future__ import annotations
@@ -15,10 +15,9 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from giant_sim.params import ConfigError, config_dir, ros_parameters
-
-from .recovery import DeadlockRecovery, RecoverySettings
-from .shield import CollisionShield
+from giant_common.config import ConfigError, config_dir, ros_parameters
+from giant_local_nav.recovery import DeadlockRecovery, RecoverySettings
+from giant_local_nav.shield import CollisionShield
 
 NODE_NAME = "local_nav_node"
 

@@ -5,7 +5,7 @@ A policy drives N robots at once. At the start of an episode it gets an ``Episod
 (what each robot observes, in the world frame) and returns one (v, w) command per robot.
 Everything is plain numpy so a user's own controller needs nothing but this module: no rclpy,
 no torch. The evaluation harness builds a ``StepInput`` from the simulator, the planner and
-the tracker (or ground truth); the baselines in ``giant_local_nav.baselines`` implement
+the tracker (or ground truth); the baselines in ``giant_experiments.baselines`` implement
 ``Policy``.
 
 Why world frame and batched: the baselines reason about other robots and walls in a common
@@ -25,8 +25,8 @@ from dataclasses import dataclass, field, fields, replace
 from typing import Protocol, TypeVar, runtime_checkable
 
 import numpy as np
-from giant_sim.geometry import StaticGeometry
-from giant_sim.params import LidarParams, RobotParams, SharedParams, shared_params
+from giant_common.geometry import StaticGeometry
+from giant_common.robot import LidarParams, RobotParams, SharedParams, shared_params
 
 _P = TypeVar("_P", RobotParams, LidarParams)
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from giant_sim.kinematics import integrate
+from giant_common.kinematics import integrate
 
 
 @dataclass(frozen=True)
@@ -223,7 +223,7 @@ def edge_points(r: np.ndarray, valid: np.ndarray, angles: np.ndarray, b: np.ndar
 
 def unicycle_motion(v: np.ndarray, w: np.ndarray, dt: np.ndarray) -> np.ndarray:
     """(B, 3) displacement (dx, dy, dyaw) in the start frame after ``dt`` s at (v, w): the
-    simulator's own closed-form arc (``giant_sim.kinematics.integrate``) from the origin."""
+    simulator's own closed-form arc (``giant_common.kinematics.integrate``) from the origin."""
     v, w, dt = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (v, w, dt)))
     return integrate(np.zeros(v.shape + (3,)), v, w, dt)
 

@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 import tcod.path
 
-from .inflation import InflatedGrid
+from giant_planner.inflation import InflatedGrid
 
 #: (orthogonal, diagonal) step costs, best approximation of sqrt(2) first
 SQRT2_UNITS = ((2378, 3363), (985, 1393), (408, 577), (169, 239), (70, 99), (29, 41), (12, 17))

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import MapError
+from giant_planner.errors import MapError
 
 UNKNOWN = -1
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from .grid import GridSpec
+from giant_planner.grid import GridSpec
 
 #: cost units per unit cost when the gradient is on (integer search: 1/16 resolution)
 GRADIENT_BASE = 16

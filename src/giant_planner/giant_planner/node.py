@@ -34,11 +34,11 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from .errors import ConfigError, MapError, PlanErrorCode, PlanningError
-from .grid import OccupancyMap
-from .params import NODE_NAME, NodeSettings, PlannerParams, node_defaults
-from .planner import GlobalPlanner
-from .replan import replan_due
+from giant_planner.errors import ConfigError, MapError, PlanErrorCode, PlanningError
+from giant_planner.grid import OccupancyMap
+from giant_planner.params import NODE_NAME, NodeSettings, PlannerParams, node_defaults
+from giant_planner.planner import GlobalPlanner
+from giant_planner.replan import replan_due
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -12,15 +12,14 @@ of the install prefix (colcon install or a wheel's data files).
 
 from __future__ import annotations
 
-import os
-import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from .errors import ConfigError
+from giant_common.config import config_dir  # noqa: E402
+from giant_planner.errors import ConfigError
 
 PACKAGE = "giant_planner"
 NODE_NAME = "planner_node"
@@ -29,19 +28,6 @@ ROBOT_FILE = "robot.yaml"
 UNKNOWN_POLICIES = ("obstacle", "free")
 
 
-def config_dir() -> Path:
-    """Directory holding planner.yaml and robot.yaml (see the module docstring for the order)."""
-    env = os.environ.get("GIANT_CONFIG_DIR")
-    here = Path(__file__).resolve()
-    candidates = [Path(env)] if env else []
-    candidates.append(here.parents[1] / "config")
-    candidates += [p / "share" / PACKAGE / "config" for p in here.parents]
-    candidates.append(Path(sys.prefix) / "share" / PACKAGE / "config")
-    for c in candidates:
-        if (c / PLANNER_FILE).is_file():
-            return c
-    raise ConfigError(f"no {PLANNER_FILE} found (looked in {[str(c) for c in candidates]}); "
-                      "set GIANT_CONFIG_DIR to the workspace's config/ directory")
 
 
 def ros_parameters(path: Path, node: str) -> dict[str, Any]:

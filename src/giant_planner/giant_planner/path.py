@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .inflation import InflatedGrid, segments_clear
+from giant_planner.inflation import InflatedGrid, segments_clear
 
 #: at most this many later vertices are tried as a shortcut target from each vertex
 SHORTCUT_WINDOW = 64

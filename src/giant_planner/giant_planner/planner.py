@@ -20,12 +20,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .astar import GridSearch
-from .errors import PlanErrorCode, PlanningError
-from .grid import OccupancyMap, obstacle_mask
-from .inflation import InflatedGrid, inflate
-from .params import PlannerParams, load_params
-from .path import polyline_length, resample_clear, shortcut, turning_points
+from giant_planner.astar import GridSearch
+from giant_planner.errors import PlanErrorCode, PlanningError
+from giant_planner.grid import OccupancyMap, obstacle_mask
+from giant_planner.inflation import InflatedGrid, inflate
+from giant_planner.params import PlannerParams, load_params
+from giant_planner.path import polyline_length, resample_clear, shortcut, turning_points
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
 """When a robot needs a new plan: the rule planner_node applies on every odometry message.
 
 It lives here, without rclpy, so that the evaluation harness replans its episodes exactly as
-the deployed planner_node does (``giant_local_nav.evaluation.harness``): a robot that the
+the deployed planner_node does (``giant_experiments.evaluation.harness``): a robot that the
 crowd pushed off its path gets a new one from where it stands instead of chasing the old one.
 """
 

@@ -12,13 +12,14 @@ events match exactly (tests/test_sim_batch.py checks this).
 from __future__ import annotations
 
 import numpy as np
+from giant_common.kinematics import clamp_commands, integrate, world_velocity
+from giant_common.robot import SharedParams, shared_params
 
-from . import lidar
-from .kinematics import clamp_commands, integrate, world_velocity
-from .noise import NoiseModel
-from .params import SharedParams, shared_params, sim_params
-from .scenarios import Scenario
-from .world import ACTIVE, ARRIVED, COLLIDED
+from giant_sim import lidar
+from giant_sim.noise import NoiseModel
+from giant_sim.params import sim_params
+from giant_sim.scenarios import Scenario
+from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
 
 FAR = 1e6  # padded robots live far away and are masked out everywhere
 

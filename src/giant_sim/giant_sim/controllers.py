@@ -10,9 +10,8 @@ does no prediction: a plumbing baseline, not a navigation method.
 from __future__ import annotations
 
 import numpy as np
-
-from .kinematics import wrap_angle
-from .params import RobotParams
+from giant_common.kinematics import wrap_angle
+from giant_common.robot import RobotParams
 
 
 def goal_seeking(poses: np.ndarray, goals: np.ndarray, scans: np.ndarray,

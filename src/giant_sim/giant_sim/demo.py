@@ -12,14 +12,15 @@ import sys
 import time
 from pathlib import Path
 
-from .atomic import write_json
-from .controllers import goal_seeking
-from .episode import run_episode
-from .lidar import beam_angles
-from .params import ConfigError, config_dir, load_yaml
-from .render import render_gif, render_png
-from .scenarios import load_scenario
-from .world import World
+from giant_common.atomic import write_json
+
+from giant_common.config import ConfigError, config_dir, load_yaml
+from giant_sim.controllers import goal_seeking
+from giant_sim.episode import run_episode
+from giant_sim.lidar import beam_angles
+from giant_sim.render import render_gif, render_png
+from giant_sim.scenarios import load_scenario
+from giant_sim.world import World
 
 DEFAULTS = {"scenario": "circle_eval", "agents": 10, "seed": 0, "noise": True,
             "max_time_s": 60.0, "output_dir": "results/demo"}

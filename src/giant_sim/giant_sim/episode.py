@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .world import ACTIVE, ARRIVED, COLLIDED, Observation, World
+from giant_sim.world import ACTIVE, ARRIVED, COLLIDED, Observation, World
 
 Controller = Callable[[Observation, World], np.ndarray]
 

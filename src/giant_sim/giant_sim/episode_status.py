@@ -3,7 +3,7 @@
 sim_node publishes one ``diagnostic_msgs/DiagnosticArray`` per step on ``/episode_status``
 (reliable, transient local: a late subscriber gets the latest state at once). It is for
 evaluation only, like ``<ns>/ground_truth``: the bringup runner scores episodes from it with
-the same definitions as the in-process evaluation (``giant_local_nav.evaluation.metrics``).
+the same definitions as the in-process evaluation (``giant_experiments.evaluation.metrics``).
 
 Only common_interfaces types are used (custom messages do not build from the PyPI wheels),
 so the content is key/value strings with a fixed layout:

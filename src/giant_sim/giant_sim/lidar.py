@@ -18,26 +18,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from giant_common.lidar_beams import TWO_PI, beam_angles, beam_layout
+from giant_common.robot import LidarParams
 
-from .params import LidarParams
-
-TWO_PI = 2.0 * math.pi
-
-
-def beam_layout(spec: LidarParams) -> tuple[float, float, bool]:
-    """(angle_min, angle_increment, full_circle) of a LiDAR spec."""
-    fov = math.radians(spec.fov_deg)
-    if spec.fov_deg >= 360.0 - 1e-9:
-        return -math.pi, TWO_PI / spec.beams, True
-    if spec.beams < 2:
-        raise ValueError("a LiDAR with a partial field of view needs >= 2 beams")
-    return -0.5 * fov, fov / (spec.beams - 1), False
-
-
-def beam_angles(spec: LidarParams) -> np.ndarray:
-    """Beam angles relative to the robot heading, (beams,)."""
-    a0, inc, _ = beam_layout(spec)
-    return a0 + inc * np.arange(spec.beams)
+__all__ = ["beam_angles", "beam_layout", "scan"]
 
 
 def _expand(k_lo: np.ndarray, k_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

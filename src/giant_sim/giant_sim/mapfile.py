@@ -11,10 +11,10 @@ import io
 from pathlib import Path
 
 import numpy as np
+from giant_common.atomic import write_bytes, write_text
 
-from .atomic import write_bytes, write_text
-from .occupancy import FREE, OCCUPIED, UNKNOWN, GridMap
-from .params import ConfigError, load_yaml
+from giant_common.config import ConfigError, load_yaml
+from giant_sim.occupancy import FREE, OCCUPIED, UNKNOWN, GridMap
 
 REQUIRED = ("image", "resolution", "origin")
 MODES = ("trinary", "scale", "raw")

@@ -34,6 +34,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Twist
+from giant_common.throttle import Throttle
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -48,13 +49,13 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
-from . import episode_status
-from .lidar import beam_layout
-from .occupancy import occupancy_grid
-from .params import ConfigError, SimParams, sim_params
-from .scenarios import load_scenario
-from .throttle import Throttle
-from .world import ACTIVE, STATUS_NAMES, World
+from giant_common.config import ConfigError
+from giant_sim import episode_status
+from giant_sim.lidar import beam_layout
+from giant_sim.occupancy import occupancy_grid
+from giant_sim.params import SimParams, sim_params
+from giant_sim.scenarios import load_scenario
+from giant_sim.world import ACTIVE, STATUS_NAMES, World
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)

@@ -8,8 +8,7 @@ velocity: uniform in +-0.1 m and +-0.1 m/s ("+-" in the paper reads as a bound, 
 from __future__ import annotations
 
 import numpy as np
-
-from .params import NoiseParams
+from giant_common.robot import NoiseParams
 
 
 class NoiseModel:

@@ -12,8 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from .geometry import StaticGeometry, points_in_polygon
+from giant_common.geometry import StaticGeometry, points_in_polygon
 
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1
 

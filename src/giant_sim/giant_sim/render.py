@@ -13,9 +13,8 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from giant_common.geometry import StaticGeometry
 from PIL import Image, ImageDraw
-
-from .geometry import StaticGeometry
 
 BACKGROUND = (255, 255, 255)
 WALL = (40, 40, 40)

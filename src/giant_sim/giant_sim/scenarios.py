@@ -16,11 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from giant_common.geometry import StaticGeometry, box_walls, clearance
+from giant_common.robot import shared_params
 
-from .geometry import StaticGeometry, box_walls, clearance
-from .mapfile import load_map
-from .occupancy import free_space_labels, grid_to_geometry, occupancy_grid
-from .params import ConfigError, config_dir, load_yaml, shared_params
+from giant_common.config import ConfigError, config_dir, load_yaml
+from giant_sim.mapfile import load_map
+from giant_sim.occupancy import free_space_labels, grid_to_geometry, occupancy_grid
 
 
 class ScenarioError(ConfigError):

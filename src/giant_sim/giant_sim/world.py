@@ -14,12 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+from giant_common.kinematics import clamp_commands, integrate, world_velocity
+from giant_common.robot import LidarParams, SharedParams, shared_params
 
-from . import lidar
-from .kinematics import clamp_commands, integrate, world_velocity
-from .noise import NoiseModel
-from .params import LidarParams, SharedParams, shared_params, sim_params
-from .scenarios import Scenario
+from giant_sim import lidar
+from giant_sim.noise import NoiseModel
+from giant_sim.params import sim_params
+from giant_sim.scenarios import Scenario
 
 ACTIVE, ARRIVED, COLLIDED = 0, 1, 2
 STATUS_NAMES = {ACTIVE: "active", ARRIVED: "arrived", COLLIDED: "collided"}

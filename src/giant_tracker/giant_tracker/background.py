@@ -19,7 +19,7 @@ import math
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from .vec import norm
+from giant_tracker.vec import norm
 
 
 class MapBackground:

@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from .params import EgoParams, SensorModel
+from giant_tracker.params import EgoParams, SensorModel
 
 
 def wrap(a: float) -> float:

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kalman
-from .kalman import NX
-from .params import KalmanParams
+from giant_tracker import kalman
+from giant_tracker.kalman import NX
+from giant_tracker.params import KalmanParams
 
 
 @dataclass(frozen=True)

@@ -44,11 +44,11 @@ from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from . import cloud
-from .background import MapBackground
-from .params import TrackerParams, flat_params, load_params, with_overrides
-from .scan import ScanError, make_scan
-from .tracker import StepResult, Tracker
+from giant_tracker import cloud
+from giant_tracker.background import MapBackground
+from giant_tracker.params import TrackerParams, flat_params, load_params, with_overrides
+from giant_tracker.scan import ScanError, make_scan
+from giant_tracker.tracker import StepResult, Tracker
 
 ODOM_BUFFER = 50  # odometry messages kept per robot for matching scan stamps
 STAMP_EPS = 1e-4  # s; stamps closer than this are the same instant

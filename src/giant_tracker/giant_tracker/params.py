@@ -21,6 +21,8 @@ from typing import Any, get_type_hints
 
 import yaml
 
+from giant_common.config import config_dir  # noqa: E402
+
 PACKAGE = "giant_tracker"
 NODE_NAME = "tracker_node"
 
@@ -29,22 +31,6 @@ class ConfigError(ValueError):
     """A configuration file or parameter is missing or malformed; the message names it."""
 
 
-def config_dir() -> Path:
-    """Directory holding the workspace's YAML configuration.
-
-    Looked up in ``$GIANT_CONFIG_DIR``, next to the source tree (the package's ``config``
-    symlink, editable installs) and in a colcon install's ``share/giant_tracker/config``.
-    """
-    env = os.environ.get("GIANT_CONFIG_DIR")
-    here = Path(__file__).resolve()
-    candidates = [Path(env)] if env else []
-    candidates += [here.parents[1] / "config"]
-    candidates += [p / "share" / PACKAGE / "config" for p in here.parents]
-    for c in candidates:
-        if (c / "tracker.yaml").is_file():
-            return c
-    raise ConfigError(f"no config directory with tracker.yaml found (looked in "
-                      f"{[str(c) for c in candidates]}); set GIANT_CONFIG_DIR")
 
 
 def _positive(name: str, value: float) -> None:

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scan import ScanPoints
-from .vec import norm
+from giant_tracker.scan import ScanPoints
+from giant_tracker.vec import norm
 
 
 def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,

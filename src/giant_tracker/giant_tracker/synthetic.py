@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from .scan import Scan
+from giant_tracker.scan import Scan
 
 
 def full_circle_layout(beams: int) -> tuple[float, float]:

@@ -33,14 +33,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import imm, kalman
-from .association import associate
-from .background import AccumulatedBackground, MapBackground, icp_static_fraction
-from .ego import EgoFilter, wrap
-from .params import TrackerParams, load_params
-from .scan import Scan, ScanPoints, scan_to_world
-from .segmentation import Clusters, cluster_features, segment, split_by_tracks
-from .vec import norm
+from giant_tracker import imm, kalman
+from giant_tracker.association import associate
+from giant_tracker.background import AccumulatedBackground, MapBackground, icp_static_fraction
+from giant_tracker.ego import EgoFilter, wrap
+from giant_tracker.params import TrackerParams, load_params
+from giant_tracker.scan import Scan, ScanPoints, scan_to_world
+from giant_tracker.segmentation import Clusters, cluster_features, segment, split_by_tracks
+from giant_tracker.vec import norm
 
 
 @dataclass

@@ -1,0 +1,235 @@
+"""``giant_topic``: watch topics live on the PyPI wheels, which have no ``ros2`` CLI.
+
+``giant_topic list [-t]``, ``giant_topic info TOPIC [-v]``, ``giant_topic echo TOPIC [--once]
+[--field a.b] [--no-arr] [--flow-style]`` and ``giant_topic hz TOPIC`` behave like their
+``ros2 topic`` namesakes (same output format), so what a user learns here carries over to a
+full ROS install where ``ros2 topic echo /robot_0/cmd_vel`` works the same. The subscription
+QoS follows the publishers (best effort for a sensor-data scan, transient local for /map).
+Without the ros2 daemon, ``list`` and ``info`` first listen to discovery until the graph
+has settled (config/record.yaml); ``echo`` and ``hz`` wait for the topic to appear.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from collections import deque
+
+from giant_bringup.msg_yaml import field_of, to_yaml
+from giant_bringup.msgdefs import MessageTypeError, import_type
+from giant_bringup.ros_graph import TopicToolParams, absolute, adapted_qos, topic_tool_params
+
+
+class ToolError(RuntimeError):
+    """A failure to report to the user (exit status 1)."""
+
+
+def _node(name: str):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    rclpy.init()
+    node = rclpy.create_node(name, start_parameter_services=False)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    return node, executor
+
+
+def _listen(node, executor, p: TopicToolParams, seconds: float | None = None) -> None:
+    """Listen to discovery: ``seconds`` if given, else until the graph is settled.
+
+    Settled: another node is known and the topic list has not changed for
+    ``discovery_quiet_s`` (at most ``discovery_timeout_s``). Without the ros2 daemon every
+    invocation has to discover the graph afresh.
+    """
+    start = time.monotonic()
+    end = start + (seconds if seconds is not None else p.discovery_timeout_s)
+    seen, changed = None, start
+    while (now := time.monotonic()) < end:
+        if seconds is None:
+            topics = sorted(node.get_topic_names_and_types())
+            if topics != seen:
+                seen, changed = topics, now
+            others = [n for n in node.get_node_names() if n != node.get_name()]
+            if others and now - changed >= p.discovery_quiet_s:
+                return
+        executor.spin_once(timeout_sec=min(0.05, max(end - now, 0.0)))
+
+
+def _subscription_qos(node, executor, topic: str, depth: int, timeout: float | None):
+    """(type name, QoS) once ``topic`` has a publisher; ToolError after ``timeout`` s."""
+    start = time.monotonic()
+    while True:
+        types = dict(node.get_topic_names_and_types()).get(topic, [])
+        qos = adapted_qos(node, topic, depth) if types else None
+        if qos is not None:
+            return types[0], qos
+        if timeout is not None and time.monotonic() - start > timeout:
+            raise ToolError(f"{topic}: no publisher within {timeout} s"
+                            + (f" (known type {types[0]})" if types else ""))
+        executor.spin_once(timeout_sec=0.1)
+
+
+def cmd_list(args, p: TopicToolParams) -> int:
+    node, executor = _node("giant_topic_list")
+    _listen(node, executor, p, args.spin_time)
+    topics = sorted(node.get_topic_names_and_types())
+    if args.count_topics:
+        print(len(topics))
+    for name, types in topics:
+        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+    return 0
+
+
+def cmd_info(args, p: TopicToolParams) -> int:
+    node, executor = _node("giant_topic_info")
+    topic = absolute(args.topic)
+    _listen(node, executor, p)
+    types = dict(node.get_topic_names_and_types()).get(topic)
+    if not types:
+        raise ToolError(f"Unknown topic '{topic}'")
+    pubs, subs = node.get_publishers_info_by_topic(topic), node.get_subscriptions_info_by_topic(
+        topic)
+    print(f"Type: {', '.join(types)}\n")
+    for label, infos in (("Publisher", pubs), ("Subscription", subs)):
+        print(f"{label} count: {len(infos)}\n")
+        if args.verbose:
+            for i in infos:
+                q = i.qos_profile
+                print(f"Node name: {i.node_name}\nNode namespace: {i.node_namespace}\n"
+                      f"Topic type: {i.topic_type}\nEndpoint type: {i.endpoint_type.name}\n"
+                      f"QoS profile:\n  Reliability: {q.reliability.name}\n"
+                      f"  Durability: {q.durability.name}\n")
+    return 0
+
+
+def cmd_echo(args, p: TopicToolParams) -> int:
+    node, executor = _node("giant_topic_echo")
+    topic = absolute(args.topic)
+    if args.type:
+        import_type(args.type)             # a typo in the type is an error before waiting
+    type_name, qos = _subscription_qos(node, executor, topic, p.queue_depth, args.timeout)
+    if args.type and args.type.replace("/msg/", "/") != type_name.replace("/msg/", "/"):
+        raise ToolError(f"{topic} has type {type_name}, not {args.type}")
+    truncate = None if args.full_length else (args.truncate_length or p.truncate_length)
+    received = []
+
+    def on_msg(msg) -> None:
+        value = field_of(msg, args.field) if args.field else msg
+        print(to_yaml(value, truncate, args.no_arr, args.no_str, args.flow_style))
+        print("---", flush=True)
+        received.append(1)
+
+    node.create_subscription(import_type(type_name), topic, on_msg, qos)
+    start = time.monotonic()
+    while not (args.once and received):
+        if args.once and args.timeout is not None and time.monotonic() - start > args.timeout:
+            raise ToolError(f"{topic}: no message within {args.timeout} s")
+        executor.spin_once(timeout_sec=0.1)
+    return 0
+
+
+class RateWindow:
+    """Receive-time statistics of ``ros2 topic hz`` over the last ``window`` intervals."""
+
+    def __init__(self, window: int) -> None:
+        self.intervals: deque[float] = deque(maxlen=window)
+        self.last: float | None = None
+        self.new = 0
+
+    def add(self, t: float) -> None:
+        if self.last is not None:
+            self.intervals.append(t - self.last)
+        self.last = t
+        self.new += 1
+
+    def report(self) -> str:
+        if self.new == 0 or not self.intervals:
+            return "no new messages"
+        self.new = 0
+        n = len(self.intervals)
+        mean = sum(self.intervals) / n
+        std = math.sqrt(sum((x - mean) ** 2 for x in self.intervals) / n)
+        rate = 1.0 / mean if mean > 0 else 0.0
+        return (f"average rate: {rate:.3f}\n\tmin: {min(self.intervals):.3f}s max: "
+                f"{max(self.intervals):.3f}s std dev: {std:.5f}s window: {n + 1}")
+
+
+def cmd_hz(args, p: TopicToolParams) -> int:
+    node, executor = _node("giant_topic_hz")
+    topic = absolute(args.topic)
+    type_name, qos = _subscription_qos(node, executor, topic, p.queue_depth, None)
+    stats = RateWindow(args.window or p.hz_window)
+    node.create_subscription(import_type(type_name), topic,
+                             lambda _data: stats.add(time.monotonic()), qos, raw=True)
+    next_print = time.monotonic() + p.hz_print_period_s
+    while True:
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() >= next_print:
+            print(stats.report(), flush=True)
+            next_print += p.hz_print_period_s
+
+
+def _positive(kind):
+    def parse(text: str):
+        value = kind(text)
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"{text}: must be > 0")
+        return value
+    return parse
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="giant_topic", description=(
+        "List, inspect, echo and time ROS 2 topics (the PyPI wheels' stand-in for "
+        "`ros2 topic`; same output)."))
+    sub = ap.add_subparsers(dest="verb", required=True)
+    ls = sub.add_parser("list", help="topics in the graph")
+    ls.add_argument("-t", "--show-types", action="store_true", help="also print each type")
+    ls.add_argument("-c", "--count-topics", action="store_true", help="print the count first")
+    ls.add_argument("--spin-time", type=_positive(float), help="seconds of discovery first")
+    info = sub.add_parser("info", help="type, publishers and subscribers of a topic")
+    info.add_argument("topic")
+    info.add_argument("-v", "--verbose", action="store_true", help="every endpoint and its QoS")
+    echo = sub.add_parser("echo", help="print messages as YAML")
+    echo.add_argument("topic")
+    echo.add_argument("type", nargs="?", help="message type (checked against the topic's)")
+    echo.add_argument("--once", action="store_true", help="exit after the first message")
+    echo.add_argument("--field", help="print only this field, e.g. twist.twist.linear")
+    echo.add_argument("--timeout", type=_positive(float), metavar="S",
+                      help="give up (exit 1) if no publisher / (with --once) no message in S s")
+    echo.add_argument("--truncate-length", type=_positive(int), metavar="N",
+                      help="cut arrays and strings after N items (default from config: 128)")
+    echo.add_argument("--full-length", action="store_true", help="never cut arrays or strings")
+    echo.add_argument("--no-arr", action="store_true", help="print array sizes, not contents")
+    echo.add_argument("--no-str", action="store_true", help="print string sizes, not contents")
+    echo.add_argument("--flow-style", action="store_true", help="YAML flow style (one line)")
+    hz = sub.add_parser("hz", help="print the receive rate of a topic every second")
+    hz.add_argument("topic")
+    hz.add_argument("-w", "--window", type=_positive(int), help="intervals in the statistics")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    verbs = {"list": cmd_list, "info": cmd_info, "echo": cmd_echo, "hz": cmd_hz}
+    try:
+        return verbs[args.verb](args, topic_tool_params())
+    except (ToolError, MessageTypeError, ValueError) as e:
+        print(f"giant_topic {args.verb}: {e}", file=sys.stderr)
+        return 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 0
+    except BrokenPipeError:                 # `giant_topic echo ... | head`
+        return 0
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

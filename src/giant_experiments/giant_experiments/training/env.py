@@ -1,0 +1,320 @@
+"""The training environment: many simulated worlds stepped together, GIANT observations.
+
+Each of ``env.worlds`` worlds runs one of the paper's six training scenarios with a robot
+count drawn from the curriculum range, in ``giant_sim.batch.BatchWorld`` (the simulator's
+kinematics, contact rules and LiDAR on padded arrays). Every robot gets its global path
+from the project's A* (``giant_planner``) at the start of its episode. Observations are
+built by ``giant_local_nav.observation`` -- the very module the node and the evaluation
+use -- from what the robot would perceive: LiDAR with the paper's noise, its own pose and
+velocity with noise, and neighbours from the simulator's ground truth with the same noise
+(the tracker is too slow for the training loop; the evaluation also runs the real one).
+
+A robot's episode ends when it arrives (terminal), collides (terminal) or the world's time
+limit passes (truncation: bootstrapped, not terminal). A world restarts with a freshly
+drawn scenario once none of its robots is active.
+
+Variant ``drl_nav`` (the DRL-Nav baseline, ``config/drl_nav.yaml``) runs the same worlds,
+paths and noise, but the batched worlds cast the paper's own LiDAR (512 beams over the front
+180 degrees, 4 m) with the simulator's exact LiDAR code, the observation is
+``baselines.drl_nav.drl_nav_observation`` (scans, local goal = running target, velocity; no
+neighbours) and the reward is ``reward.drl_nav_reward``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from giant_common.robot import shared_params
+from giant_local_nav.observation import (
+    ObservationConfig,
+    PathProgress,
+    ScanHistory,
+    action_to_command,
+    build_observation,
+    disc_neighbours,
+    neighbour_graph,
+)
+from giant_planner.errors import PlanningError
+from giant_planner.grid import OccupancyMap
+from giant_planner.planner import GlobalPlanner
+from giant_sim.batch import BatchWorld
+from giant_sim.controllers import goal_seeking
+from giant_sim.lidar import beam_angles
+from giant_sim.occupancy import occupancy_grid
+from giant_sim.scenarios import Scenario, ScenarioError, load_scenario
+from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
+
+from giant_experiments.baselines.drl_nav import (
+    drl_nav_layout,
+    drl_nav_lidar_overrides,
+    drl_nav_observation,
+    load_drl_nav_config,
+)
+from giant_experiments.training.config import DRL_NAV, TrainConfig
+from giant_experiments.training.reward import drl_nav_reward, reward, social_distance
+
+CAPACITY_SEGMENTS, CAPACITY_DISCS = 40, 16
+
+
+@dataclass
+class EpisodeStats:
+    """Outcomes of the robot-episodes finished since the last ``pop``."""
+
+    arrived: int = 0
+    collided: int = 0
+    timeout: int = 0
+    returns: list[float] = field(default_factory=list)
+    plan_failures: int = 0
+
+    @property
+    def episodes(self) -> int:
+        return self.arrived + self.collided + self.timeout
+
+    def rates(self) -> dict[str, float]:
+        n = max(self.episodes, 1)
+        return {"episodes": self.episodes, "success": self.arrived / n,
+                "collision": self.collided / n, "timeout": self.timeout / n,
+                "return": float(np.mean(self.returns)) if self.returns else float("nan")}
+
+
+@dataclass
+class Step:
+    """What one environment step returns (flattened over W x N robot slots)."""
+
+    obs: dict[str, np.ndarray]      # next observation (after any world reset)
+    reward: np.ndarray              # (W*N,) for robots that were alive
+    terminal: np.ndarray            # arrived or collided this step
+    truncated: np.ndarray           # time limit reached while active
+    alive: np.ndarray               # slots that act at the next step
+    final_obs: dict[str, np.ndarray] | None   # pre-reset observation of truncated robots
+    final_idx: np.ndarray           # their slot indices
+
+
+class VecNavEnv:
+    """W worlds x N robot slots of GIANT navigation."""
+
+    def __init__(self, cfg: TrainConfig, seed: int = 0, obs_cfg: ObservationConfig | None = None):
+        self.cfg = cfg
+        self.ec = cfg.env
+        self.sp = shared_params()
+        self.variant = cfg.variant
+        # DRL-Nav: its own observation layout, LiDAR and reward (config/drl_nav.yaml).
+        self.drl = load_drl_nav_config() if cfg.variant == DRL_NAV else None
+        self.obs_cfg = obs_cfg or (drl_nav_layout(self.drl, self.sp) if self.drl is not None
+                                   else ObservationConfig.default())
+        params = None if self.drl is None else replace(
+            self.sp, lidar=replace(self.sp.lidar, **drl_nav_lidar_overrides(self.obs_cfg)))
+        self.rng = np.random.default_rng(seed)
+        self.noise_rng = np.random.default_rng(seed + 7919)
+        self.W, self.N = self.ec.worlds, self.ec.max_robots
+        self.dt = self.sp.robot.dt
+        self.max_steps = int(round(self.ec.max_episode_s / self.dt))
+        self.planner = GlobalPlanner()
+        scs = [self._sample_scenario() for _ in range(self.W)]
+        self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise, params=params,
+                                capacity=(self.N, CAPACITY_SEGMENTS, CAPACITY_DISCS))
+        self.angles = beam_angles(self.world.params.lidar)
+        self.paths = np.zeros((self.W, self.N, 2, 2))
+        self.path_len = np.ones((self.W, self.N), dtype=np.int64)
+        # the running target follows each path as the navigator and the harness do
+        self.progress = PathProgress(self.W * self.N, self.obs_cfg.path_window)
+        self.stats = EpisodeStats()
+        self.returns = np.zeros((self.W, self.N))
+        for k in range(self.W):
+            self._plan_world(k)
+        self.history = ScanHistory(self.W * self.N, self.obs_cfg)
+        self.target = np.zeros((self.W * self.N, 2))
+        self.obs_poses = np.zeros((self.W * self.N, 3))
+        self.obs = self._observe()
+
+    def __getstate__(self) -> dict:
+        """Checkpoints pickle the environment; the planner (compiled tcod graph) is rebuilt."""
+        state = dict(self.__dict__)
+        state.pop("planner", None)
+        state.pop("experts", None)   # RVO2 simulators: rebuilt per world on demand
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state.setdefault("drl", None)   # checkpoints from before the DRL-Nav variant
+        if "progress" not in state:     # from before PathProgress: they go on with eq. 3 as is
+            w, n = state["W"], state["N"]
+            state["progress"] = PathProgress(w * n, 0)
+        self.__dict__.update(state)
+        self.planner = GlobalPlanner()
+
+    # ------------------------------------------------------------------ scenarios and paths
+    def _sample_scenario(self) -> Scenario:
+        for _ in range(20):
+            name = str(self.rng.choice(self.ec.scenarios))
+            lo, hi = self.ec.robots.get(name, [1, self.N])
+            n = int(self.rng.integers(lo, min(hi, self.N) + 1))
+            try:
+                return load_scenario(name, agents=n, seed=int(self.rng.integers(2 ** 31)))
+            except ScenarioError:
+                continue
+        raise RuntimeError("could not lay out a training scenario in 20 tries")
+
+    def _plan_world(self, k: int) -> None:
+        sc = self.world.scenarios[k]
+        gm = occupancy_grid(sc.geometry, 0.05)
+        h, w = gm.shape
+        self.planner.set_map(OccupancyMap.from_flat(gm.data.ravel(), w, h, gm.resolution,
+                                                    *gm.origin))
+        paths = []
+        for i in range(sc.n):
+            try:
+                paths.append(self.planner.plan(tuple(sc.starts[i, :2]), tuple(sc.goals[i])).points)
+            except PlanningError:
+                self.stats.plan_failures += 1
+                paths.append(sc.goals[i][None])   # no path: head for the goal itself
+        longest = max(len(p) for p in paths)
+        if longest > self.paths.shape[2]:
+            grown = np.zeros((self.W, self.N, longest, 2))
+            grown[:, :, :self.paths.shape[2]] = self.paths
+            self.paths = grown
+        self.paths[k] = 0.0
+        self.path_len[k] = 1
+        self.progress.reset(slice(k * self.N, (k + 1) * self.N))
+        for i, p in enumerate(paths):
+            self.paths[k, i, :len(p)] = p
+            self.paths[k, i, len(p):] = p[-1]
+            self.path_len[k, i] = len(p)
+
+    # ------------------------------------------------------------------ observation
+    def _observe(self, worlds: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """Observation of every slot of ``worlds`` (all when None); pushes their scans."""
+        widx = np.arange(self.W) if worlds is None else np.asarray(worlds)
+        bw, N = self.world, self.N
+        slots = (widx[:, None] * N + np.arange(N)[None]).ravel()
+        poses = bw.poses[widx].copy()
+        vel = bw.velocities[widx].copy()
+        wvel = bw.world_velocities[widx]
+        if self.ec.noise:
+            p, v = self.sp.noise.position_m, self.sp.noise.velocity_mps
+            poses[..., :2] += self.noise_rng.uniform(-p, p, poses[..., :2].shape)
+            vel += self.noise_rng.uniform(-v, v, vel.shape)
+            wvel = wvel + self.noise_rng.uniform(-v, v, wvel.shape)
+        self.history.push(bw.observe_scans(widx).reshape(len(slots), -1), slots)
+        flat_poses = poses.reshape(-1, 3)
+        target = self.progress.target(self.paths[widx].reshape(len(slots), -1, 2), flat_poses,
+                                      self.obs_cfg.horizon, self.path_len[widx].reshape(-1),
+                                      rows=slots)
+        self.target[slots] = target.point
+        self.obs_poses[slots] = flat_poses
+        if self.drl is not None:   # DRL-Nav: scans, local goal (the running target), velocity
+            return drl_nav_observation(self.obs_cfg, self.history.frames[slots], flat_poses,
+                                       vel.reshape(-1, 2), target.point)
+        pts, nvel, valid = disc_neighbours(poses[..., :2], wvel, self.sp.robot.radius,
+                                           present=bw.exists[widx])
+        m = max(N - 1, 0)
+        graph = neighbour_graph(pts.reshape(len(slots), m, 2), nvel.reshape(len(slots), m, 2),
+                                flat_poses, self.obs_cfg, valid.reshape(len(slots), m))
+        return build_observation(self.obs_cfg, self.variant, self.history.frames[slots],
+                                 flat_poses, vel.reshape(-1, 2), bw.goals[widx].reshape(-1, 2),
+                                 target, graph)
+
+    @property
+    def alive(self) -> np.ndarray:
+        """(W*N,) robot slots that act now."""
+        return self.world.active.reshape(-1)
+
+    def expert_actions(self) -> np.ndarray:
+        """Normalised actions of the privileged expert for every slot.
+
+        ``nh-orca``: the NH-ORCA baseline per world with the true states of every robot and
+        the running target on its path; ``potential_field``: the built-in controller on the
+        shown running target with the true pose and the current scan.
+        """
+        if self.cfg.bc.expert == "potential_field":
+            poses = self.world.poses.reshape(-1, 3)
+            cmds = goal_seeking(poses, self.target, self.history.frames[:, -1], self.angles,
+                                self.sp.robot)
+        else:
+            cmds = self._orca_commands()
+        return np.column_stack([cmds[:, 0] / self.sp.robot.v_max,
+                                cmds[:, 1] / self.sp.robot.w_max])
+
+    def _orca_commands(self) -> np.ndarray:
+        """(W*N, 2) NH-ORCA commands from the true state of every world."""
+        from giant_local_nav.policy_api import EpisodeContext, StepInput
+
+        from giant_experiments.baselines import make_baseline
+
+        bw, N = self.world, self.N
+        out = np.zeros((self.W, N, 2))
+        if not hasattr(self, "experts") or len(self.experts) != self.W:
+            self.experts = [None] * self.W
+        wvel = bw.world_velocities
+        for k in range(self.W):
+            sc = bw.scenarios[k]
+            n = sc.n
+            if self.experts[k] is None:
+                self.experts[k] = make_baseline("nh-orca")
+                self.experts[k].reset(EpisodeContext.from_params(sc.geometry, n, self.sp))
+            poses = bw.poses[k, :n]
+            pts, v, _ = disc_neighbours(poses[None, :, :2], wvel[None, k, :n],
+                                        self.sp.robot.radius)
+            paths = [self.paths[k, i, :self.path_len[k, i]] for i in range(n)]
+            target = self.progress.target(self.paths[k, :n], poses, self.obs_cfg.horizon,
+                                          self.path_len[k, :n], rows=np.arange(n) + k * N,
+                                          advance=False).point
+            step = StepInput(np.zeros((n, 1)), poses, bw.velocities[k, :n], bw.goals[k, :n],
+                             paths, target, [np.column_stack([pts[0, i], v[0, i]])
+                                             for i in range(n)],
+                             bw.active[k, :n], float(bw.time[k]))
+            out[k, :n] = self.experts[k].act(step)
+        return out.reshape(-1, 2)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, actions: np.ndarray) -> Step:
+        """Apply normalised actions (W*N, 2) to every alive slot; returns the transition."""
+        bw, W, N = self.world, self.W, self.N
+        cmds = action_to_command(np.asarray(actions).reshape(-1, 2), self.obs_cfg).reshape(W, N, 2)
+        was = bw.active.copy()
+        prev = bw.poses[..., :2].copy()
+        target = self.target.reshape(W, N, 2).copy()
+        bw.step(cmds)
+        arrived = was & (bw.status == ARRIVED)
+        collided = was & (bw.status == COLLIDED)
+        if self.drl is not None:   # DRL-Nav's reward: its |w| penalty on the executed turn rate
+            r = drl_nav_reward(self.drl.reward, arrived, collided, prev, bw.poses[..., :2],
+                               target, cmds[..., 1])
+        else:
+            d_min = social_distance(bw.poses[..., :2], bw.exists, self.sp.robot.radius)
+            r = reward(self.cfg.reward, arrived, collided, prev, bw.poses[..., :2], target,
+                       d_min)
+        r = np.where(was, r, 0.0).astype(np.float32)
+        self.returns += r
+        timeout = bw.steps >= self.max_steps
+        terminal = arrived | collided
+        truncated = was & ~terminal & timeout[:, None]
+        obs = self._observe()
+        final_idx = np.flatnonzero(truncated.reshape(-1))
+        final_obs = {k: v[final_idx].copy() for k, v in obs.items()} if len(final_idx) else None
+        ended = terminal | truncated
+        st = self.stats
+        st.arrived += int(arrived.sum())
+        st.collided += int(collided.sum())
+        st.timeout += int(truncated.sum())
+        st.returns.extend(self.returns[ended].tolist())
+        self.returns[ended] = 0.0
+        reset = np.flatnonzero(~np.any(bw.status == ACTIVE, axis=1) | timeout)
+        if len(reset):
+            for k in reset:
+                bw.reset_world(int(k), self._sample_scenario())
+                self._plan_world(int(k))
+                if getattr(self, "experts", None):
+                    self.experts[int(k)] = None
+            slots = (reset[:, None] * N + np.arange(N)[None]).ravel()
+            self.history.reset(slots)
+            fresh = self._observe(reset)
+            for key in obs:
+                obs[key][slots] = fresh[key]
+        self.obs = obs
+        return Step(obs, r.reshape(-1), terminal.reshape(-1), truncated.reshape(-1),
+                    self.alive.copy(), final_obs, final_idx)
+
+    def pop_stats(self) -> EpisodeStats:
+        st, self.stats = self.stats, EpisodeStats()
+        return st

@@ -1,0 +1,511 @@
+"""``giant_train``: behaviour-cloning warm start, then PPO, on many simulated worlds.
+
+Stages (``config/train.yaml``):
+
+1. ``bc`` -- DAgger warm start (ours, for sample efficiency on two CPU cores): the worlds are
+   driven by a mix of a privileged expert (the built-in potential-field controller following
+   the running target with the true pose) and the current policy; every visited state is
+   labelled with the expert's action and the actor's mean regresses onto the labels. The
+   expert's share of executed actions decays from ``beta_start`` to ``beta_end``.
+2. ``ppo`` -- the paper's PPO (Table I) from the warm-started actor, after a few value-only
+   updates so the critic starts from the policy's returns instead of noise.
+
+``--variant drl_nav`` trains the DRL-Nav baseline (Long et al. 2018) with the same stages
+and hyperparameters: its observation, network and reward come from ``config/drl_nav.yaml``
+(``baselines.drl_nav``, ``drl_nav_network``), the result is ``drl_nav.onnx``.
+
+Every ``checkpoint_every`` updates and on Ctrl-C the full state (networks, optimisers,
+counters, the environment and its random generators) is saved atomically to
+``<output_dir>/checkpoint.pt``; ``--resume`` continues from it. A CSV log, PNG learning
+curves and, at the end, the exported ONNX model with its model card are written next to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import signal
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from giant_common.atomic import write_figure, write_text
+
+from giant_experiments.network import ActorCritic, ActorCriticPair, as_tensors, export_onnx
+from giant_experiments.training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from giant_experiments.training.config import (
+    DRL_NAV,
+    TRAIN_VARIANTS,
+    TrainConfig,
+    from_dict,
+    load_train_config,
+)
+from giant_experiments.training.env import VecNavEnv
+from giant_experiments.training.ppo import (
+    ReplayBuffer,
+    Rollout,
+    bc_replay_update,
+    bc_update,
+    gae,
+    ppo_update,
+)
+
+CSV_FIELDS = ["update", "stage", "robot_steps", "wall_s", "steps_per_s", "reward_per_step",
+              "episodes", "success", "collision", "timeout", "return", "bc_loss",
+              "actor_loss", "critic_loss", "approx_kl", "clip_frac", "action_std"]
+
+
+def retain_freed_memory() -> bool:
+    """Let glibc keep freed memory in the process instead of returning it to the OS.
+
+    A minibatch's activations are large (DRL-Nav: 4096 x 32 x 255 floats = 134 MB for one
+    convolution); glibc serves every block over 32 MB with a fresh mmap and unmaps it when
+    freed, so each gradient step page-faults all of it in again. Measured on the PPO stage of
+    ``--variant drl_nav``: as much system time as compute (user 42 s + sys 37 s -> user 48 s
+    + sys 1.4 s for the same two updates, identical results). The price is an RSS that stays
+    at its peak. Returns False (and changes nothing) where libc has no ``mallopt``.
+    """
+    import ctypes
+    import ctypes.util
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_max = -1, -4          # glibc's malloc.h constants
+    return bool(mallopt(m_mmap_max, 0)) and bool(mallopt(m_trim_threshold, 2 ** 31 - 1))
+
+
+def pick_device(name: str) -> torch.device:
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+class Trainer:
+    """Owns the environment, the networks and the loop; ``run`` trains to the budgets."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, device: torch.device) -> None:
+        self.cfg, self.out, self.device = cfg, out, device
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.env = VecNavEnv(cfg, seed=cfg.seed)
+        self.model = build_model(self.env).to(device)
+        self.opt_actor = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.ppo.lr_actor)
+        self.opt_critic = torch.optim.Adam(self.model.critic.parameters(), lr=cfg.ppo.lr_critic)
+        self.opt_bc = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.bc.lr)
+        self.state: dict[str, Any] = {"update": 0, "bc_steps": 0, "ppo_steps": 0,
+                                      "ppo_updates": 0, "wall_s": 0.0}
+        self.interrupted = False
+        self.bc_buffer: ReplayBuffer | None = None   # not checkpointed (hundreds of MB)
+
+    # ------------------------------------------------------------------ persistence
+    def checkpoint_payload(self) -> dict[str, Any]:
+        payload = {"config": self.cfg.to_dict(), "state": dict(self.state),
+                   "model": self.model.state_dict(), "opt_actor": self.opt_actor.state_dict(),
+                   "opt_critic": self.opt_critic.state_dict(),
+                   "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                   "env": self.env}
+        if self.state["bc_steps"] < self.cfg.bc.robot_steps:   # never used after the BC stage
+            payload["opt_bc"] = self.opt_bc.state_dict()
+        return payload
+
+    def save(self) -> Path:
+        return save_checkpoint(self.out / "checkpoint.pt", self.checkpoint_payload())
+
+    def restore(self, payload: dict[str, Any]) -> None:
+        self.state = dict(payload["state"])
+        self.model.load_state_dict(payload["model"])
+        self.opt_actor.load_state_dict(payload["opt_actor"])
+        self.opt_critic.load_state_dict(payload["opt_critic"])
+        if "opt_bc" in payload:
+            self.opt_bc.load_state_dict(payload["opt_bc"])
+        self.rng.bit_generator.state = payload["rng"]
+        torch.set_rng_state(payload["torch_rng"])
+        self.env = payload["env"]
+
+    # ------------------------------------------------------------------ one update
+    @torch.no_grad()
+    def policy(self, obs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Sampled actions, their log-probabilities and the critic's values."""
+        t = as_tensors(obs, self.device)
+        dist, value = self.model(t)
+        a = dist.sample()
+        return (a.cpu().numpy(), dist.log_prob(a).sum(-1).cpu().numpy(),
+                value.cpu().numpy())
+
+    @torch.no_grad()
+    def value(self, obs: dict[str, np.ndarray]) -> np.ndarray:
+        return self.model.critic(as_tensors(obs, self.device)).cpu().numpy()
+
+    def collect(self, steps: int) -> Rollout:
+        env = self.env
+        B = env.W * env.N
+        buf = {k: np.zeros((steps,) + v.shape, v.dtype) for k, v in env.obs.items()}
+        actions = np.zeros((steps, B, 2), np.float32)
+        logp, values, rewards, boot = (np.zeros((steps, B), np.float32) for _ in range(4))
+        alive, terminal, truncated = (np.zeros((steps, B), bool) for _ in range(3))
+        for t in range(steps):
+            for k, v in env.obs.items():
+                buf[k][t] = v
+            alive[t] = env.alive
+            # only the slots that act: worlds hold fewer robots than slots (plus: 4-8 of 24)
+            # and finished robots wait for their world to restart; the rest stay zero
+            idx = np.flatnonzero(alive[t])
+            if len(idx):
+                actions[t, idx], logp[t, idx], values[t, idx] = self.policy(
+                    {k: v[idx] for k, v in env.obs.items()})
+            s = env.step(actions[t])
+            rewards[t], terminal[t], truncated[t] = s.reward, s.terminal, s.truncated
+            if s.final_obs is not None:
+                boot[t, s.final_idx] = self.value(s.final_obs)
+        return Rollout(buf, actions, logp, values, rewards, alive, terminal, truncated, boot,
+                       self.value(env.obs))
+
+    def bc_round(self) -> dict[str, float]:
+        bc, env = self.cfg.bc, self.env
+        frac = min(1.0, self.state["bc_steps"] / max(bc.robot_steps, 1.0))
+        beta = bc.beta_start + (bc.beta_end - bc.beta_start) * frac
+        obs_list, labels, n_alive = [], [], 0
+        for _ in range(bc.rollout_steps):
+            alive = env.alive
+            expert = env.expert_actions()
+            mine = np.zeros_like(expert)               # the actor drives the alive slots only
+            idx = np.flatnonzero(alive)
+            if len(idx):
+                with torch.no_grad():
+                    mine[idx] = self.model.actor(as_tensors({k: v[idx] for k, v in
+                                                             env.obs.items()},
+                                                            self.device)).cpu().numpy()
+            use_expert = self.rng.random(len(expert)) < beta
+            obs_list.append({k: v[alive] for k, v in env.obs.items()})
+            labels.append(expert[alive].astype(np.float32))
+            n_alive += int(alive.sum())
+            env.step(np.where(use_expert[:, None], expert, mine))
+        obs = {k: np.concatenate([o[k] for o in obs_list]) for k in obs_list[0]}
+        y = np.concatenate(labels)
+        if bc.buffer_size > 0:
+            # DAgger aggregates: train on minibatches drawn from everything collected so far
+            # (up to buffer_size), the same number of gradient steps as epochs over new data.
+            if self.bc_buffer is None:
+                self.bc_buffer = ReplayBuffer(bc.buffer_size, obs, y)
+            self.bc_buffer.add(obs, y)
+            steps = max(1, int(round(bc.epochs * len(y) / bc.minibatch)))
+            loss = bc_replay_update(self.model, self.opt_bc, self.bc_buffer, steps,
+                                    bc.minibatch, self.rng, self.device)
+        else:
+            loss = bc_update(self.model, self.opt_bc, obs, y, bc.epochs, bc.minibatch,
+                             self.rng, self.device)
+        self.state["bc_steps"] += n_alive
+        return {"stage": "bc", "robot_steps": n_alive, "bc_loss": loss,
+                "reward_per_step": float("nan")}
+
+    def ppo_round(self) -> dict[str, float]:
+        p = self.cfg.ppo
+        if self.state["ppo_updates"] == 0 and self.state["bc_steps"] > 0:
+            # Exploration noise of the warm-started policy: the BC actor's mean is already a
+            # driver, and the initial std (0.37) would make it crash half its episodes.
+            with torch.no_grad():
+                self.model.actor.log_std.fill_(p.init_log_std)
+        ro = self.collect(p.rollout_steps)
+        adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal,
+                       ro.truncated, ro.bootstrap, p.gamma, p.gae_lambda)
+        data = ro.flat_alive(adv, ret)
+        warm = self.state["ppo_updates"] >= p.critic_warmup_updates
+        stats = ppo_update(self.model, self.opt_actor, self.opt_critic, data, p, self.rng,
+                           self.device, actor=warm)
+        n = int(ro.alive.sum())
+        self.state["ppo_steps"] += n
+        self.state["ppo_updates"] += 1
+        return {"stage": "ppo" if warm else "critic", "robot_steps": n,
+                "reward_per_step": float(ro.rewards[ro.alive].mean()) if n else float("nan"),
+                **stats}
+
+    def done(self) -> bool:
+        return self.state["ppo_steps"] >= self.cfg.ppo.robot_steps
+
+    def step(self) -> dict[str, Any]:
+        t0 = time.perf_counter()
+        row = (self.bc_round() if self.state["bc_steps"] < self.cfg.bc.robot_steps
+               else self.ppo_round())
+        dt = time.perf_counter() - t0
+        self.state["update"] += 1
+        self.state["wall_s"] += dt
+        st = self.env.pop_stats().rates()
+        row.update(update=self.state["update"], wall_s=round(self.state["wall_s"], 2),
+                   steps_per_s=round(row["robot_steps"] / dt, 1), episodes=st["episodes"],
+                   success=st["success"], collision=st["collision"], timeout=st["timeout"],
+                   action_std=self.model.actor.log_std.exp().mean().item())
+        row["return"] = st["return"]
+        row["robot_steps"] = self.state["bc_steps"] + self.state["ppo_steps"]
+        return row
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, max_updates: int | None = None, progress: bool = True) -> int:
+        from tqdm import tqdm
+
+        total = self.cfg.bc.robot_steps + self.cfg.ppo.robot_steps
+        log = self.out / "train_log.csv"
+        self.out.mkdir(parents=True, exist_ok=True)
+        trim_log(log, int(self.state["update"]))
+        new_log = not log.exists()
+        previous = signal.signal(signal.SIGINT, self._on_sigint)
+        bar = tqdm(total=int(total), initial=int(self.state["bc_steps"] + self.state["ppo_steps"]),
+                   unit="step", disable=not progress, dynamic_ncols=True)
+        done_updates = 0
+        try:
+            with log.open("a", newline="") as f:
+                writer = csv.DictWriter(f, CSV_FIELDS, extrasaction="ignore")
+                if new_log:
+                    writer.writeheader()
+                while not self.done() and not self.interrupted:
+                    before = self.state["bc_steps"] + self.state["ppo_steps"]
+                    row = self.step()
+                    writer.writerow({k: (round(v, 5) if isinstance(v, float) else v)
+                                     for k, v in row.items()})
+                    f.flush()
+                    bar.update(int(row["robot_steps"] - before))
+                    bar.set_postfix(stage=row["stage"], succ=f"{row['success']:.2f}",
+                                    coll=f"{row['collision']:.2f}",
+                                    rew=f"{row['reward_per_step']:.3f}")
+                    done_updates += 1
+                    if self.state["update"] % self.cfg.checkpoint_every == 0:
+                        self.save()
+                    if max_updates is not None and done_updates >= max_updates:
+                        break
+        finally:
+            bar.close()
+            signal.signal(signal.SIGINT, previous)
+            self.save()
+        if self.interrupted:
+            print(f"giant_train: interrupted; checkpoint saved to {self.out / 'checkpoint.pt'}",
+                  file=sys.stderr)
+            return 130
+        return 0
+
+    def _on_sigint(self, signum: int, frame: object) -> None:
+        if self.interrupted:   # a second Ctrl-C: stop now (the finally block still saves)
+            raise KeyboardInterrupt
+        self.interrupted = True
+        print("\ngiant_train: Ctrl-C -- finishing this update, then saving a checkpoint",
+              file=sys.stderr)
+
+
+def build_model(env: VecNavEnv) -> ActorCriticPair:
+    """The actor-critic pair of the environment's variant, for its observation layout."""
+    if env.drl is not None:
+        from giant_experiments.drl_nav_network import DrlNavActorCritic
+
+        return DrlNavActorCritic(env.obs_cfg, env.drl.network)
+    return ActorCritic(env.variant, env.obs_cfg)
+
+
+def plot_curves(log: Path, out: Path) -> Path | None:
+    """Learning curves (success / collision rates and reward per step) from the CSV log."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    if not log.exists():        # a checkpoint copied without its log still exports
+        return None
+    with log.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        return None
+    x = np.array([float(r["robot_steps"]) for r in rows]) / 1e6
+
+    def col(name: str) -> np.ndarray:
+        return np.array([float(r[name]) if r[name] not in ("", "nan") else np.nan for r in rows])
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
+    ax[0].plot(x, col("success"), label="success")
+    ax[0].plot(x, col("collision"), label="collision")
+    ax[0].set_xlabel("robot-steps (M)")
+    ax[0].set_ylim(0, 1)
+    ax[0].legend()
+    ax[1].plot(x, col("reward_per_step"), label="reward / step (PPO)")
+    ax[1].plot(x, col("bc_loss"), label="BC loss")
+    ax[1].set_xlabel("robot-steps (M)")
+    ax[1].legend()
+    fig.tight_layout()
+    write_figure(out, fig, dpi=90)
+    plt.close(fig)
+    return out
+
+
+def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
+                     last: dict | None, curve: Path | None = None,
+                     extra: dict[str, dict] | None = None) -> None:
+    """The model card; ``extra`` maps further section titles to JSON-able configs."""
+    trained = state.get("commands") or ["(not recorded)"]
+    lines = [f"# {path.stem} model card", "",
+             f"- variant: `{cfg.variant}`",
+             "- training command(s): " + "; ".join(f"`{c}`" for c in trained),
+             f"- written by: `giant_train {' '.join(argv)}`",
+             f"- seed: {cfg.seed}",
+             f"- robot-steps: {int(state['bc_steps'])} behaviour cloning (DAgger) + "
+             f"{int(state['ppo_steps'])} PPO",
+             f"- updates: {state['update']}", f"- wall time: {state['wall_s'] / 3600:.2f} h",
+             "- status: " + ("finished: the configured budgets are spent"
+                            if state["bc_steps"] >= cfg.bc.robot_steps
+                            and state["ppo_steps"] >= cfg.ppo.robot_steps else
+                            f"INTERMEDIATE: stopped before the configured budgets "
+                            f"({cfg.bc.robot_steps:.3g} DAgger + {cfg.ppo.robot_steps:.3g} PPO "
+                            "robot-steps); `giant_train --resume` continues it"),
+             "- produced by this repository's `giant_train` "
+             "(giant_local_nav/training); config below",
+             f"- learning curve: `{curve.name}`" if curve else "- learning curve: none", "",
+             "## Final training metrics", "", "```json", json.dumps(last or {}, indent=2), "```",
+             "", "## Config", "", "```json", json.dumps(cfg.to_dict(), indent=2), "```", ""]
+    for title, section in (extra or {}).items():
+        lines += [f"## {title}", "", "```json", json.dumps(section, indent=2), "```", ""]
+    write_text(path, "\n".join(lines))
+
+
+def resolve_config(base: dict[str, Any], sets: list[str], variant: str | None = None,
+                   seed: int | None = None, output_dir: str | None = None) -> TrainConfig:
+    """``base`` (a config dict) with ``KEY=VALUE`` overrides and the CLI's flags applied.
+
+    Raises ``KeyError`` for an unknown key and ``ValueError`` for a bad value, so that the
+    caller can print one clear error.
+    """
+    d = json.loads(json.dumps(base))          # deep copy; the checkpoint's dict stays intact
+    for item in sets:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE, e.g. ppo.robot_steps=5e6")
+        node = d
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node[p]
+        if leaf not in node:
+            raise KeyError(key)
+        node[leaf] = json.loads(value) if value[:1] in "[{\"" or value.replace(
+            ".", "", 1).replace("e", "", 1).replace("-", "").isdigit() else value
+    for k, v in (("variant", variant), ("seed", seed), ("output_dir", output_dir)):
+        if v is not None:
+            d[k] = v
+    return from_dict(d)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(prog="giant_train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--config", help="training YAML (default config/train.yaml)")
+    ap.add_argument("--variant", choices=list(TRAIN_VARIANTS))
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--output-dir")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue from the checkpoint, with the config stored in it "
+                         "(--set changes single values)")
+    ap.add_argument("--max-updates", type=int, help="stop after this many updates (this run)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a config value, e.g. --set ppo.robot_steps=5e6")
+    ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--export-only", metavar="DIR",
+                    help="export the output dir's checkpoint as it is (ONNX, model card, "
+                         "learning curve) into DIR, without training")
+    args = ap.parse_args(argv)
+    payload = None
+    if args.resume or args.export_only:
+        if args.config:
+            print("giant_train: error: --config cannot be combined with --resume/--export-only: "
+                  "a resumed run continues with the config stored in its checkpoint; change "
+                  "single values with --set", file=sys.stderr)
+            return 2
+        out_dir = Path(args.output_dir or load_train_config(None).output_dir)
+        try:
+            payload = load_checkpoint(out_dir / "checkpoint.pt")
+        except CheckpointError as e:
+            print(f"giant_train: error: {e}", file=sys.stderr)
+            return 2
+    try:
+        # A resumed run starts from its own config (the --set values it was started with
+        # included), not from today's train.yaml: otherwise forgetting one --set on resume
+        # would silently change the budget or the worlds' description half-way.
+        base = (from_dict(payload["config"], "checkpoint config").to_dict()
+                if payload is not None else load_train_config(args.config).to_dict())
+        cfg = resolve_config(base, args.set, variant=args.variant, seed=args.seed,
+                             output_dir=args.output_dir)
+        if payload is not None and cfg.variant != payload["config"]["variant"]:
+            raise ValueError(f"--variant {cfg.variant} does not match the checkpoint's "
+                             f"variant {payload['config']['variant']!r}")
+    except (KeyError, ValueError) as e:
+        print(f"giant_train: error: bad config or --set: {e}", file=sys.stderr)
+        return 2
+    torch.set_num_threads(cfg.threads)
+    retain_freed_memory()
+    out = Path(cfg.output_dir)
+    trainer = Trainer(cfg, out, pick_device(cfg.device))
+    if payload is not None:
+        trainer.restore(payload)
+        print(f"giant_train: loaded update {trainer.state['update']}", file=sys.stderr)
+    if args.export_only:
+        export(trainer, out, Path(args.export_only), argv)
+        return 0
+    trainer.state.setdefault("commands", []).append("giant_train " + " ".join(argv))
+    code = trainer.run(args.max_updates, progress=not args.no_progress)
+    if code == 0 and trainer.done():
+        export(trainer, out, out, argv)
+    else:
+        plot_curves(out / "train_log.csv", out / "learning_curve.png")
+    return code
+
+
+def trim_log(log: Path, update: int) -> None:
+    """Keep only the CSV rows the checkpoint has seen (``update`` and before), and no torn
+    last line: a run killed after its last checkpoint logged updates that ``--resume`` will
+    redo, and a kill mid-write can leave half a row. Rewritten atomically."""
+    if not log.exists():
+        return
+    text = log.read_text()
+    lines = text.splitlines(keepends=True)
+    if not lines:
+        log.unlink()
+        return
+    keep = [lines[0]]
+    for line in lines[1:]:
+        row = next(csv.reader([line]), [])
+        if (not line.endswith("\n") or len(row) != len(CSV_FIELDS)
+                or not row[0].isdigit() or int(row[0]) > update):
+            break
+        keep.append(line)
+    if len(keep) != len(lines):
+        write_text(log, "".join(keep))
+
+
+MODEL_FILES = {"giant": "giant", "no_gp": "giant_no_gp", "no_gnn": "giant_no_gnn",
+               DRL_NAV: "drl_nav"}
+
+
+def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
+    """ONNX model, model card and learning curve of the trainer's current state in ``dest``."""
+    cfg = trainer.cfg
+    dest.mkdir(parents=True, exist_ok=True)
+    model = dest / f"{MODEL_FILES[cfg.variant]}.onnx"
+    export_onnx(trainer.model.cpu(), model)
+    curve = plot_curves(out / "train_log.csv", dest / f"{model.stem}_learning_curve.png")
+    rows = []
+    if (out / "train_log.csv").exists():
+        with (out / "train_log.csv").open() as f:
+            rows = list(csv.DictReader(f))
+    extra = None
+    if trainer.env.drl is not None:
+        extra = {"DRL-Nav (config/drl_nav.yaml, as trained)": asdict(trainer.env.drl)}
+    write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv,
+                     rows[-1] if rows else None, curve, extra)
+    print(f"giant_train: wrote {model}")
+    return model
+
+
+if __name__ == "__main__":
+    sys.exit(main())

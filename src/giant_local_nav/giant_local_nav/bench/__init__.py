@@ -1,1 +1,0 @@
-"""giant_bench sections that exercise several packages together (planner, tracker, train, e2e)."""

@@ -1,0 +1,380 @@
+"""Evaluation metrics on hand-made episodes, reproducibility, and the table writer."""
+
+import json
+
+import eval_reference
+import numpy as np
+import pytest
+from giant_experiments.evaluation.harness import EpisodeSpec, run_episode
+from giant_experiments.evaluation.metrics import COLLISION, STUCK, SUCCESS, aggregate, robot_records
+from giant_experiments.evaluation.table import Cell, load_cell, save_cell, write_table
+from giant_sim.controllers import goal_seeking
+from giant_sim.lidar import beam_angles
+from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
+
+
+class Seek:
+    """A simple policy through the harness (the built-in controller on the running target)."""
+
+    name = "seek"
+
+    def reset(self, ctx):
+        self.ctx, self.angles = ctx, beam_angles(ctx.lidar)
+
+    def act(self, s):
+        t = np.where(np.isnan(s.targets), s.goals, s.targets)
+        c = goal_seeking(s.poses, t, s.scans, self.angles, self.ctx.robot)
+        c[~s.active] = 0.0
+        return c
+
+
+def test_metrics_each_outcome():
+    status = np.array([ARRIVED, COLLIDED, ACTIVE])
+    event = np.array([12.0, 3.0, np.nan])
+    T = 20
+    speeds = np.zeros((T, 3))
+    speeds[:, 0] = 0.5
+    speeds[:5, 1] = 1.0
+    speeds[:, 2] = 0.1
+    moving = np.ones((T, 3), bool)
+    moving[5:, 1] = False
+    recs = robot_records(status, event, speeds, moving, np.array([10.0, 8.0, 6.0]), 120.0)
+    assert [r.outcome for r in recs] == [SUCCESS, COLLISION, STUCK]
+    assert [r.travel_time_s for r in recs] == [12.0, 120.0, 120.0]
+    assert [r.avg_speed_mps for r in recs] == pytest.approx([0.5, 1.0, 0.1])
+    agg = aggregate(recs)
+    assert agg["success_rate"] == pytest.approx(1 / 3)
+    assert agg["collision_rate"] == pytest.approx(1 / 3)
+    assert agg["stuck_rate"] == pytest.approx(1 / 3)
+    # mean travel (12 + 120 + 120) / 3 minus mean A* length at 1 m/s (10 + 8 + 6) / 3
+    assert agg["extra_time_s"] == pytest.approx(84.0 - 8.0)
+    late = robot_records(np.array([ARRIVED]), np.array([130.0]), speeds[:, :1], moving[:, :1],
+                         np.array([1.0]), 120.0)
+    assert late[0].outcome == STUCK
+
+
+def test_episode_is_reproducible_and_scored():
+    spec = EpisodeSpec("doorway_eval", agents=5, seed=3, neighbours="truth")
+    a, b = run_episode(Seek(), spec), run_episode(Seek(), spec)
+    assert a.summary == b.summary
+    assert a.summary["robots"] == 5
+    assert a.summary["success_rate"] + a.summary["collision_rate"] + \
+        a.summary["stuck_rate"] == pytest.approx(1.0)
+    assert a.summary["extra_time_s"] > 0
+    c = run_episode(Seek(), EpisodeSpec("doorway_eval", agents=5, seed=4, neighbours="truth"))
+    assert c.summary != a.summary
+
+
+def test_tracker_neighbour_source_runs():
+    r = run_episode(Seek(), EpisodeSpec("circle_eval", agents=4, seed=0, neighbours="tracker",
+                                        max_time_s=5.0))
+    assert r.summary["robots"] == 4
+    with pytest.raises(ValueError, match="accepted"):
+        EpisodeSpec("circle_eval", neighbours="telepathy")
+
+
+def test_harness_replans_like_planner_node():
+    """A robot pushed off its path gets a new A* path from where it stands (planner.yaml
+    replan.*, as planner_node); one on its path keeps it; a failed plan leaves it none."""
+    from giant_common.geometry import clearance
+    from giant_experiments.evaluation.harness import (
+        evaluation_planner,
+        plan_paths,
+        replan_paths,
+        replan_settings,
+    )
+    from giant_planner.replan import distance_to_path
+    from giant_sim.scenarios import load_scenario
+
+    sc = load_scenario("doorway_eval", agents=3, seed=0)
+    planner = evaluation_planner()
+    paths, _ = plan_paths(sc, planner)
+    rule = replan_settings()
+    distance, interval = rule
+    pos = sc.starts[:, :2].copy()
+    for k in range(len(paths[0]) - 1):                       # a push that lands in the open
+        along = paths[0][k + 1] - paths[0][k]
+        normal = np.array([along[1], -along[0]]) / np.hypot(*along)
+        pos[0] = paths[0][k] + (distance + 0.3) * normal     # pushed off its path: replan
+        if (clearance(pos[:1], sc.geometry)[0] > 0.6
+                and distance_to_path(pos[0], paths[0]) > distance):
+            break
+    assert distance_to_path(pos[0], paths[0]) > distance
+    pos[2] = [100.0, 100.0]                                              # off the map: fails
+    last = np.zeros(3)
+    kept = paths[1]
+    rows = replan_paths(sc, planner, paths, last, pos, np.ones(3, bool), interval, rule)
+    assert rows.tolist() == [0, 2]
+    assert paths[1] is kept and last.tolist() == [interval, 0.0, interval]
+    assert np.hypot(*(paths[0][0] - pos[0])) < 0.1        # the new path starts at the robot
+    assert np.allclose(paths[0][-1], sc.goals[0], atol=0.05)
+    assert distance_to_path(pos[0], paths[0]) < 0.1
+    assert len(paths[2]) == 0                               # no plan: that robot stops
+    # not again before min_interval, and never for an inactive robot
+    assert len(replan_paths(sc, planner, paths, last, pos, np.ones(3, bool),
+                            1.5 * interval, rule)) == 0
+    assert len(replan_paths(sc, planner, paths, last, pos, np.zeros(3, bool),
+                            5 * interval, rule)) == 0
+
+
+def test_table_writer_paper_layout(tmp_path):
+    rows = []
+    for method in ("nh-orca", "giant"):
+        cell = Cell(method, "circle_eval", 10, "truth")
+        r = run_episode(Seek(), EpisodeSpec("circle_eval", 10, 0, "truth", max_time_s=30.0))
+        row = {"method": method, "scenario": "circle_eval", "agents": 10, "neighbours": "truth",
+               "episodes": 1, **r.summary}
+        save_cell(tmp_path, cell, row)
+        assert load_cell(tmp_path, cell, 1) == row
+        assert load_cell(tmp_path, cell, 2) is None     # other episode count: rerun
+        rows.append(row)
+    md = write_table(tmp_path, rows).read_text()
+    assert "| success | nh-orca |" in md and "| success | paper GIANT | 100 | 100 | 95 |" in md
+    assert "Circle (r 7.5 m) 10" in md and "Random (8 obst.) 40" in md
+    assert "## Ablation" in md
+    table = json.loads((tmp_path / "table.json").read_text())
+    assert {tuple(sorted(r)) for r in table} == {tuple(sorted(
+        ["method", "scenario", "agents", "neighbours", "episodes", "success_rate",
+         "collision_rate", "stuck_rate", "extra_time_s", "avg_speed_mps"]))}
+
+
+# --------------------------------------------------------------------------- stored references
+
+
+@pytest.fixture(scope="module")
+def reference_model_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("eval_reference")
+
+
+@pytest.mark.parametrize("index", range(len(eval_reference.CASES)),
+                         ids=["-".join(map(str, c[:3])) for c in eval_reference.CASES])
+def test_seeded_episode_matches_stored_reference(index, reference_model_dir):
+    """Speed work on the harness, the trackers and the policies must not change a result:
+    every robot record and the whole trajectory equal, bit for bit, what the code produced
+    before (tests/data/eval_reference.json; see tests/eval_reference.py)."""
+    stored = json.loads(eval_reference.DATA.read_text())[index]
+    got = eval_reference.run_case(eval_reference.CASES[index], reference_model_dir)
+    assert got["case"] == stored["case"]
+    assert got["records"] == stored["records"]
+    assert got["summary"] == stored["summary"]
+    assert got["steps"] == stored["steps"]
+    assert got["trajectory_sha256"] == stored["trajectory_sha256"]
+    assert got["statuses_sha256"] == stored["statuses_sha256"]
+
+
+# --------------------------------------------------------------------------- table runner
+
+TINY = {"grid": {"circle_eval": [2, 3]},
+        "ablation": {"scenario": "circle_eval", "agents": 3,
+                     "methods": ["giant", "giant-no-gp"],
+                     "paper": {"giant": {"success": 96.7, "stuck": 3.3, "collision": 0.0,
+                                         "extra_time": 18.7, "speed": 0.42}}},
+        "paper": {"nh-orca": {k: [1.0, 2.0] for k in ("success", "stuck", "collision",
+                                                       "extra_time", "speed")},
+                  "giant": {k: [3.0, 4.0] for k in ("success", "stuck", "collision",
+                                                     "extra_time", "speed")}}}
+
+
+@pytest.fixture
+def tiny_table(monkeypatch):
+    """A 1-scenario, 2-count grid; giant-no-gp's model 'missing'; every run_job counted."""
+    from giant_experiments.evaluation import runner, table
+    from giant_local_nav.models import ModelError
+
+    monkeypatch.setattr(table, "paper", lambda: TINY)
+    monkeypatch.setattr(runner, "paper", lambda: TINY)
+    real_make = runner.make_policy
+
+    def make(method, model=None):
+        if method == "giant-no-gp":
+            raise ModelError("no shipped model for variant 'no_gp' (test)")
+        return real_make(method, model)
+
+    monkeypatch.setattr(runner, "make_policy", make)
+    ran = []
+    real_run = runner.run_job
+
+    def counted(job):
+        ran.append(job)
+        return real_run(job)
+
+    monkeypatch.setattr(runner, "run_job", counted)
+    return runner, ran
+
+
+def _run_tiny(runner, out, **kw):
+    return runner.run_table(out, ["nh-orca", "giant"],
+                            {"nh-orca": "truth", "giant": "truth", "giant-no-gp": "truth"},
+                            episodes=2, seed=0, noise="paper", workers=1, progress=False,
+                            log=lambda m: None, **kw)
+
+
+def test_table_runner_writes_outputs_and_resumes(tmp_path, tiny_table):
+    runner, ran = tiny_table
+    rows, problems = _run_tiny(runner, tmp_path)
+    # 2 methods x 2 counts (the ablation's giant cell is the grid's circle-3 one), 2 episodes
+    # each, plus the GIF episode; giant-no-gp is reported, not run.
+    assert len(ran) == 4 * 2 + 1
+    assert [(r["method"], r["agents"], r["episodes"]) for r in rows] == [
+        ("nh-orca", 2, 2), ("nh-orca", 3, 2), ("giant", 2, 2), ("giant", 3, 2)]
+    assert len(problems) == 1 and problems[0].startswith("giant-no-gp: ModelError")
+    md = (tmp_path / "table.md").read_text()
+    assert "| success | nh-orca |" in md and "| success | paper GIANT | 3.0 | 4.0 |" in md
+    assert "| giant-no-gp | n/a |" in md and "- giant-no-gp: ModelError" in md
+    assert "| paper giant | 96.7 | 3.3 / 0.0 | 18.7 | 0.42 |" in md
+    vs = (tmp_path / "table_vs_paper.md").read_text()
+    ok = rows[0]["success_rate"]
+    assert f"| nh-orca | **{100 * ok:.1f}** (1.0) |" in vs
+    assert "| drl-nav | **n/a** (-) | **n/a** (-) |" in vs
+    table = json.loads((tmp_path / "table.json").read_text())
+    assert [r["agents"] for r in table] == [2, 3, 2, 3]
+    assert (tmp_path / "bars_circle_eval.png").stat().st_size > 0
+    assert (tmp_path / "circle_eval.gif").read_bytes()[:3] == b"GIF"
+    # seeded: every cell's aggregate is what its two episodes give
+    e = rows[1]["episode_records"]
+    assert [x["seed"] for x in e] == [0, 1]
+    # restarted with the same arguments: nothing to run, same rows
+    ran.clear()
+    again, _ = _run_tiny(runner, tmp_path)
+    assert ran == [] and again == rows
+    # another first seed: every cell runs again
+    rows3, _ = runner.run_table(tmp_path, ["nh-orca"], {"nh-orca": "truth"}, episodes=2, seed=5,
+                                noise="paper", workers=1, gif=False, progress=False,
+                                log=lambda m: None)
+    assert len(ran) == 4 and [r["seed"] for r in rows3] == [5, 5]
+
+
+def test_table_runner_resumes_an_interrupted_cell(tmp_path, tiny_table, monkeypatch):
+    runner, ran = tiny_table
+    real_jobs = runner.run_jobs
+
+    def interrupted(jobs, workers):
+        it = real_jobs(jobs, workers)
+        yield next(it)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_jobs", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        runner.run_table(tmp_path, ["nh-orca"], {"nh-orca": "truth"}, episodes=2, seed=0,
+                         noise="paper", workers=1, gif=False, progress=False,
+                         log=lambda m: None)
+    first = ran[0]
+    partial = json.loads((tmp_path / "cells" / f"{first.key}.partial.json").read_text())
+    assert [e["seed"] for e in partial["episodes"]] == [first.spec.seed]
+    monkeypatch.setattr(runner, "run_jobs", real_jobs)
+    ran.clear()
+    rows, problems = runner.run_table(tmp_path, ["nh-orca"], {"nh-orca": "truth"}, episodes=2,
+                                      seed=0, noise="paper", workers=1, gif=False,
+                                      progress=False, log=lambda m: None)
+    assert len(ran) == 3 and (first.key, first.spec.seed) not in {(j.key, j.spec.seed)
+                                                                    for j in ran}
+    assert [r["episodes"] for r in rows] == [2, 2] and problems == []
+    assert not list((tmp_path / "cells").glob("*.partial.json"))
+    # the resumed cell equals one run in one go
+    fresh, _ = runner.run_table(tmp_path / "fresh", ["nh-orca"], {"nh-orca": "truth"},
+                                episodes=2, seed=0, noise="paper", workers=1, gif=False,
+                                progress=False, log=lambda m: None)
+    strip = [{k: v for k, v in r.items() if k != "episode_records"} for r in rows]
+    assert strip == [{k: v for k, v in r.items() if k != "episode_records"} for r in fresh]
+
+
+def test_run_jobs_on_two_workers_gives_the_same_results():
+    from giant_experiments.evaluation.runner import Job, run_jobs
+
+    jobs = [Job("c", "nh-orca", None, EpisodeSpec("circle_eval", 3, s, "truth",
+                                                  max_time_s=10.0)) for s in range(3)]
+    one = sorted(run_jobs(jobs, 1), key=lambda r: r["seed"])
+    two = sorted(run_jobs(jobs, 2), key=lambda r: r["seed"])
+    for a, b in zip(one, two, strict=True):
+        assert a["records"] == b["records"] and a["seed"] == b["seed"]
+
+
+# --------------------------------------------------------------------------- harness shortcuts
+
+
+class Recorder(Seek):
+    """Seek, remembering the neighbour lists and activity it was given."""
+
+    def __init__(self, uses_neighbours=True):
+        self.uses_neighbours = uses_neighbours
+        self.seen = []
+
+    def act(self, s):
+        self.seen.append(([len(n) for n in s.neighbours], s.active.copy()))
+        return super().act(s)
+
+
+def test_policy_that_ignores_neighbours_gets_no_trackers(monkeypatch):
+    from giant_experiments.evaluation import harness
+
+    def forbidden(*a, **k):
+        raise AssertionError("trackers built for a policy that ignores neighbours")
+
+    monkeypatch.setattr(harness, "TrackerNeighbours", forbidden)
+    pol = Recorder(uses_neighbours=False)
+    run_episode(pol, EpisodeSpec("circle_eval", 4, 0, "tracker", max_time_s=2.0))
+    assert pol.seen and all(c == [0, 0, 0, 0] for c, _ in pol.seen)
+
+
+def test_finished_robots_trackers_stop(monkeypatch):
+    """A robot that arrived or collided gets an empty neighbour list and its tracker is not
+    stepped any more; the others' trackers still run."""
+    from giant_tracker.tracker import Tracker
+
+    steps = []
+    real = Tracker.step
+
+    def count(self, *a, **k):
+        steps.append(id(self))
+        return real(self, *a, **k)
+
+    monkeypatch.setattr(Tracker, "step", count)
+    pol = Recorder()
+    res = run_episode(pol, EpisodeSpec("doorway_eval", 5, 3, "tracker", max_time_s=30.0))
+    finished = [k for k, (_, active) in enumerate(pol.seen) if not active.all()]
+    assert finished, "no robot finished early in this seeded episode; pick another seed"
+    active_steps = sum(int(a.sum()) for _, a in pol.seen)
+    assert len(steps) == active_steps < len(pol.seen) * 5
+    for counts, active in pol.seen:
+        assert all(c == 0 for c, a in zip(counts, active, strict=True) if not a)
+    assert res.summary["robots"] == 5
+
+
+def test_bench_eval_reports_missing_models(monkeypatch):
+    from giant_bringup.bench import eval as bench_eval
+
+    monkeypatch.setenv("GIANT_BENCH_EVAL_TABLE", "0")
+    monkeypatch.setattr(bench_eval, "unavailable",
+                        lambda m: "ModelError: not trained yet" if m == "giant-no-gp" else None)
+    monkeypatch.setattr(bench_eval, "circle40",
+                        lambda m: (61.0 if m == "giant" else 2.0, 1.0, 1200))
+    monkeypatch.setattr(bench_eval, "stand_still_circle40", lambda: (3.0, 2.0))
+    out = bench_eval.run()["eval"]
+    assert out["missing"] == {"giant-no-gp": "ModelError: not trained yet"}
+    assert "giant-no-gp" not in out["episode_s_circle40"]
+    assert set(out["episode_s_circle40"]) == set(bench_eval.methods()) - {"giant-no-gp"}
+    assert out["episode_target_met"] is False and "table" not in out
+
+
+def test_stand_still_policy_keeps_every_robot_active_to_the_limit():
+    from giant_bringup.bench.eval import StandStill
+
+    res = run_episode(StandStill(), EpisodeSpec("circle_eval", 3, 0, "truth", max_time_s=1.0),
+                      record=True)
+    assert len(res.trajectory) == 11 and (res.statuses[-1] == ACTIVE).all()
+    assert [r.outcome for r in res.records] == [STUCK] * 3
+
+
+def test_cell_fingerprint_follows_model_protocol_and_layout():
+    """A stored cell is reused only for the same model, episode rules and scenario layout."""
+    from giant_experiments.evaluation.harness import protocol
+    from giant_experiments.evaluation.runner import cell_fingerprint, model_fingerprint
+
+    fp = model_fingerprint("nh-orca")
+    assert fp == f"|{protocol()}" and "replan=" in fp and "path_window=" in fp
+    assert "cost_weight=" in fp and "max_planning_time" not in fp
+    a = cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
+    assert a == cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
+    assert a != cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 12, "truth"), 0)
+    assert a != cell_fingerprint(fp, Cell("nh-orca", "random_eval", 8, "truth"), 0)
+    assert a != cell_fingerprint(fp, Cell("nh-orca", "random_eval", 8, "truth"), 1)

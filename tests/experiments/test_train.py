@@ -1,0 +1,336 @@
+"""Training pipeline: reward terms, GAE, PPO updates, checkpoints and export (no long runs)."""
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from giant_experiments.network import ActorCritic, as_tensors, export_onnx  # noqa: E402
+from giant_experiments.training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint  # noqa: E402
+from giant_experiments.training.config import RewardConfig, from_dict  # noqa: E402
+from giant_experiments.training.ppo import gae, ppo_update  # noqa: E402
+from giant_experiments.training.reward import reward, social_distance  # noqa: E402
+from giant_experiments.training.train import Trainer  # noqa: E402
+from giant_local_nav.observation import ObservationConfig  # noqa: E402
+from giant_local_nav.onnx_policy import OnnxPolicy  # noqa: E402
+
+from giant_common.config import ConfigError  # noqa: E402
+
+R = RewardConfig()
+
+
+def tiny_config(tmp_path, **ppo):
+    return from_dict({"seed": 3, "threads": 1, "output_dir": str(tmp_path),
+                      "env": {"worlds": 2, "max_robots": 4,
+                              "robots": {n: [2, 4] for n in ("random", "circle", "plus",
+                                                             "doorway", "room", "hallway")}},
+                      "bc": {"robot_steps": 0},
+                      "ppo": {"rollout_steps": 8, "minibatch": 16, "epochs": 2,
+                              "critic_warmup_updates": 0, **ppo}})
+
+
+def test_reward_terms():
+    z = np.zeros(1, bool)
+    t = np.array([[2.0, 0.0]])
+    # Progress toward the shown target: 0.1 m closer -> 2.5 * 0.1.
+    r = reward(R, z, z, np.array([[0.0, 0.0]]), np.array([[0.1, 0.0]]), t, np.array([np.inf]))
+    assert r[0] == pytest.approx(0.25)
+    # Moving away is penalised symmetrically; a moving target: the same target for both.
+    r = reward(R, z, z, np.array([[1.0, 0.0]]), np.array([[0.9, 0.0]]), t, np.array([np.inf]))
+    assert r[0] == pytest.approx(-0.25)
+    # Social: 0.15 m from another robot's surface, PS 0.3 -> -0.25 * 0.5, plus no progress.
+    p = np.array([[0.0, 0.0]])
+    r = reward(R, z, z, p, p, t, np.array([0.15]))
+    assert r[0] == pytest.approx(-0.125)
+    assert reward(R, z, z, p, p, t, np.array([0.31]))[0] == 0.0
+    # Terminal rewards replace the shaping terms.
+    o = np.ones(1, bool)
+    assert reward(R, o, z, p, p + 0.1, t, np.array([0.1]))[0] == 15.0
+    assert reward(R, z, o, p, p + 0.1, t, np.array([0.1]))[0] == -25.0
+
+
+def test_social_distance_surfaces():
+    pos = np.array([[[0.0, 0.0], [1.0, 0.0], [5.0, 0.0]]])
+    present = np.array([[True, True, False]])
+    d = social_distance(pos, present, 0.2)
+    np.testing.assert_allclose(d[0, :2], [0.6, 0.6])
+
+
+def test_gae_hand_computed_with_truncation():
+    g, lam = 0.9, 0.5
+    r = np.array([[1.0], [2.0], [3.0]])
+    v = np.array([[0.5], [1.0], [1.5]])
+    alive = np.ones((3, 1), bool)
+    term = np.zeros((3, 1), bool)
+    trunc = np.array([[False], [False], [True]])
+    boot = np.array([[0.0], [0.0], [4.0]])
+    adv, ret = gae(r, v, np.array([100.0]), alive, term, trunc, boot, g, lam)
+    d2 = 3.0 + g * 4.0 - 1.5         # truncated: bootstrap from V(final obs), not 0
+    d1 = 2.0 + g * 1.5 - 1.0
+    d0 = 1.0 + g * 1.0 - 0.5
+    a2, a1 = d2, d1 + g * lam * d2
+    np.testing.assert_allclose(adv[:, 0], [d0 + g * lam * a1, a1, a2], rtol=1e-6)
+    np.testing.assert_allclose(ret, adv + v, rtol=1e-6)
+    # Terminal: no bootstrap at all; dead slots contribute nothing.
+    adv_t, _ = gae(r, v, np.array([100.0]), alive, trunc, term, boot, g, lam)
+    assert adv_t[2, 0] == pytest.approx(3.0 - 1.5)
+    dead = alive.copy()
+    dead[1] = False
+    adv_d, _ = gae(r, v, np.array([0.0]), dead, term, trunc, boot, g, lam)
+    assert adv_d[1, 0] == 0.0
+
+
+def test_ppo_updates_lower_loss_and_stay_finite(tmp_path):
+    tr = Trainer(tiny_config(tmp_path), tmp_path, torch.device("cpu"))
+    ro = tr.collect(8)
+    p = tr.cfg.ppo
+    adv, ret = gae(ro.rewards, ro.values, ro.last_values, ro.alive, ro.terminal, ro.truncated,
+                   ro.bootstrap, p.gamma, p.gae_lambda)
+    data = ro.flat_alive(adv, ret)
+    assert len(data["adv"]) > 20
+    losses = [ppo_update(tr.model, tr.opt_actor, tr.opt_critic, data, p,
+                         np.random.default_rng(0), tr.device)["critic_loss"] for _ in range(6)]
+    assert losses[-1] < losses[0]
+    assert all(torch.isfinite(q).all() for q in tr.model.parameters())
+
+
+def test_resume_reproduces_next_update(tmp_path):
+    a = Trainer(tiny_config(tmp_path / "a"), tmp_path / "a", torch.device("cpu"))
+    a.step()
+    a.save()
+    a.step()
+    b = Trainer(tiny_config(tmp_path / "b"), tmp_path / "b", torch.device("cpu"))
+    b.restore(load_checkpoint(tmp_path / "a" / "checkpoint.pt"))
+    b.step()
+    for pa, pb in zip(a.model.parameters(), b.model.parameters(), strict=True):
+        assert torch.equal(pa, pb)
+    assert a.state["update"] == b.state["update"] == 2
+
+
+def test_corrupt_checkpoint_is_refused(tmp_path):
+    p = save_checkpoint(tmp_path / "c.pt", {"x": torch.ones(3)})
+    assert torch.equal(load_checkpoint(p)["x"], torch.ones(3))
+    raw = bytearray(p.read_bytes())
+    raw[-5] ^= 0xFF
+    p.write_bytes(bytes(raw))
+    with pytest.raises(CheckpointError, match="corrupt"):
+        load_checkpoint(p)
+    p.write_bytes(bytes(raw[:40]))
+    with pytest.raises(CheckpointError):
+        load_checkpoint(p)
+
+
+def test_exported_checkpoint_runs_in_onnx_policy(tmp_path):
+    tr = Trainer(tiny_config(tmp_path), tmp_path, torch.device("cpu"))
+    tr.step()
+    onnx_path = export_onnx(tr.model, tmp_path / "giant.onnx")
+    policy = OnnxPolicy(onnx_path, ObservationConfig.default(), "giant")
+    obs = tr.env.obs
+    with torch.no_grad():
+        ref = tr.model.actor(as_tensors(obs)).numpy()
+    np.testing.assert_allclose(policy(obs), ref, atol=1e-5)
+
+
+def test_bad_config_is_a_clear_error():
+    with pytest.raises(ConfigError, match="unknown keys.*worldz.*accepted"):
+        from_dict({"env": {"worldz": 3}})
+    with pytest.raises(ConfigError, match="expected a number"):
+        from_dict({"ppo": {"epochs": "many"}})
+    assert isinstance(ActorCritic("no_gnn"), ActorCritic)
+
+
+@pytest.mark.parametrize("expert", ["nh-orca", "potential_field"])
+def test_experts_drive_the_training_worlds(tmp_path, expert):
+    from giant_experiments.training.env import VecNavEnv
+
+    cfg = tiny_config(tmp_path)
+    cfg.bc.expert = expert
+    env = VecNavEnv(cfg, seed=2)
+    for _ in range(150):
+        a = env.expert_actions()
+        assert np.all(np.isfinite(a))
+        assert np.all((a[:, 0] >= 0) & (a[:, 0] <= 1) & (np.abs(a[:, 1]) <= 1))
+        env.step(a)
+    rates = env.pop_stats().rates()
+    assert rates["episodes"] >= 2 and rates["success"] >= 0.7
+
+
+def test_dagger_replay_buffer_aggregates(tmp_path):
+    from giant_experiments.training.ppo import ReplayBuffer
+
+    obs = {"a": np.arange(6, dtype=np.float32).reshape(3, 2)}
+    buf = ReplayBuffer(4, obs, np.zeros((3, 2), np.float32))
+    buf.add(obs, np.ones((3, 2), np.float32))
+    buf.add({"a": np.full((3, 2), 9.0, np.float32)}, np.full((3, 2), 2.0, np.float32))
+    assert buf.size == 4 and buf.head == 2
+    assert sorted(buf.obs["a"][:, 0].tolist()) == [4.0, 9.0, 9.0, 9.0]
+    o, y = buf.sample(50, np.random.default_rng(0))
+    assert o["a"].shape == (50, 2) and set(y[:, 0].tolist()) <= {1.0, 2.0}
+    cfg = tiny_config(tmp_path)
+    cfg.bc.robot_steps, cfg.bc.buffer_size, cfg.bc.rollout_steps = 200, 1000, 4
+    tr = Trainer(cfg, tmp_path, torch.device("cpu"))
+    row = tr.step()
+    assert row["stage"] == "bc" and np.isfinite(row["bc_loss"]) and tr.bc_buffer.size > 0
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_continues(tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    from rosutil import executable
+
+    out = tmp_path / "run"
+    args = [executable("giant_train"), "--output-dir", str(out), "--no-progress",
+            "--set", "env.worlds=2", "--set", "env.max_robots=4", "--set", "bc.robot_steps=0",
+            "--set", "ppo.rollout_steps=4", "--set", "ppo.minibatch=16", "--set",
+            "ppo.epochs=1", "--set", "ppo.robot_steps=1e9", "--set", "threads=1"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = out / "train_log.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and (not log.exists() or len(log.read_text().splitlines())
+                                           < 3):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    state = load_checkpoint(out / "checkpoint.pt")["state"]
+    assert state["update"] >= 2
+    r = subprocess.run(args + ["--resume", "--max-updates", "1"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert load_checkpoint(out / "checkpoint.pt")["state"]["update"] == state["update"] + 1
+
+
+def test_trim_log_drops_rows_past_the_checkpoint_and_a_torn_line(tmp_path) -> None:
+    from giant_experiments.training.train import CSV_FIELDS, trim_log
+
+    log = tmp_path / "train_log.csv"
+    header = ",".join(CSV_FIELDS) + "\n"
+    rows = [",".join([str(u), "ppo"] + ["1"] * (len(CSV_FIELDS) - 2)) + "\n" for u in range(1, 6)]
+    log.write_text(header + "".join(rows) + "6,ppo,12")          # killed mid-write
+    trim_log(log, 3)
+    assert log.read_text() == header + "".join(rows[:3])
+    trim_log(log, 10)                                            # nothing to drop: unchanged
+    assert log.read_text() == header + "".join(rows[:3])
+
+
+def test_update_flop_count_is_per_sample_and_sees_the_gnn() -> None:
+    """giant_bench train's FLOP figure (the arithmetic behind the throughput target)."""
+    from giant_bringup.bench.train import update_flops_per_sample
+    from giant_experiments.network import example_inputs
+
+    obs_cfg = ObservationConfig.default()
+    full = ActorCritic("giant", obs_cfg)
+    small = update_flops_per_sample(full, example_inputs(obs_cfg, "giant", 8, 16))
+    large = update_flops_per_sample(full, example_inputs(obs_cfg, "giant", 32, 16))
+    assert small == pytest.approx(large, rel=1e-9)
+    no_gnn = ActorCritic("no_gnn", obs_cfg)
+    assert update_flops_per_sample(no_gnn, example_inputs(obs_cfg, "no_gnn", 8)) < small
+    # Lower bound by hand: the two trunk layers of actor and critic alone, forward (2 in out)
+    # plus backward (grad input and grad weight, 4 in out) = 6 in out per layer.
+    trunk = sum(6 * m.in_features * m.out_features for net in (full.actor, full.critic)
+                for m in net.backbone.trunk if isinstance(m, torch.nn.Linear))
+    assert small > trunk
+
+
+def test_resume_continues_with_the_checkpoints_config(tmp_path, capsys) -> None:
+    """``--resume`` without the original ``--set``s keeps them; new ``--set``s apply on top."""
+    from giant_experiments.training.train import main
+
+    out = tmp_path / "run"
+    first = ["--output-dir", str(out), "--no-progress", "--max-updates", "1",
+             "--set", "env.worlds=2", "--set", "env.max_robots=4", "--set", "bc.robot_steps=0",
+             "--set", "ppo.rollout_steps=4", "--set", "ppo.minibatch=16", "--set",
+             "ppo.epochs=1", "--set", "ppo.robot_steps=123456", "--set", "threads=1"]
+    assert main(first) == 0
+    ck = out / "checkpoint.pt"
+    assert main(["--output-dir", str(out), "--resume", "--no-progress", "--max-updates", "1"]) == 0
+    cfg = load_checkpoint(ck)["config"]
+    assert load_checkpoint(ck)["state"]["update"] == 2
+    assert (cfg["env"]["worlds"], cfg["env"]["max_robots"], cfg["ppo"]["robot_steps"]) == \
+        (2, 4, 123456)
+    assert main(["--output-dir", str(out), "--resume", "--no-progress", "--max-updates", "1",
+                 "--set", "ppo.robot_steps=777"]) == 0
+    cfg = load_checkpoint(ck)["config"]
+    assert cfg["ppo"]["robot_steps"] == 777 and cfg["env"]["worlds"] == 2
+    capsys.readouterr()
+    assert main(["--output-dir", str(out), "--resume", "--config", "x.yaml"]) == 2
+    assert "--config cannot be combined with --resume" in capsys.readouterr().err
+    assert main(["--output-dir", str(out), "--resume", "--variant", "no_gnn"]) == 2
+    assert "does not match the checkpoint's variant 'giant'" in capsys.readouterr().err
+    assert main(["--output-dir", str(out), "--resume", "--set", "ppo.nope=1"]) == 2
+    assert "ppo.nope" in capsys.readouterr().err
+
+
+def test_export_only_works_for_a_checkpoint_copied_without_its_log(tmp_path) -> None:
+    from giant_experiments.training.train import main
+
+    out = tmp_path / "run"
+    assert main(["--output-dir", str(out), "--no-progress", "--max-updates", "1",
+                 "--set", "env.worlds=2", "--set", "env.max_robots=4", "--set",
+                 "bc.robot_steps=0", "--set", "ppo.rollout_steps=4", "--set",
+                 "ppo.minibatch=16", "--set", "ppo.epochs=1", "--set", "threads=1"]) == 0
+    alone = tmp_path / "copy"
+    alone.mkdir()
+    (alone / "checkpoint.pt").write_bytes((out / "checkpoint.pt").read_bytes())
+    assert main(["--output-dir", str(alone), "--export-only", str(tmp_path / "export")]) == 0
+    assert (tmp_path / "export" / "giant.onnx").stat().st_size > 0
+    assert (tmp_path / "export" / "giant.md").exists()
+
+
+def test_matmul_bound_records_every_product_of_the_update() -> None:
+    """The products ``giant_bench train`` times for its bound are exactly the update's FLOPs:
+    a convolution as its im2col products, linear layers and attention as they run."""
+    from giant_bringup.bench.matmul_bound import Product, matmul_bound, update_products
+    from giant_bringup.bench.train import update_flops_per_sample
+    from giant_experiments.network import example_inputs
+
+    obs_cfg = ObservationConfig.default()
+    model = ActorCritic("giant", obs_cfg)
+    obs = example_inputs(obs_cfg, "giant", 8, 16)
+    products = update_products(model, obs)
+    total = sum(count * p.flops for p, count in products.items())
+    assert total == pytest.approx(8 * update_flops_per_sample(model, obs), rel=1e-12)
+    # the temporal encoder's first convolution, by hand: 3 frames x 5 taps -> 32 channels at
+    # 60 output positions per sample (an im2col product in training); forward, then the
+    # weight gradient (its input is data, so no input gradient)
+    positions = 8 * ((obs_cfg.beams - 1) // 2 + 1)
+    assert products[Product(positions, 3 * 5, 32)] == 2          # actor and critic
+    assert products[Product(32, positions, 3 * 5)] == 2
+    # the second convolutions (32 -> 32 channels, 3 taps, 30 positions) stay convolutions:
+    # forward, input gradient, weight gradient, in all four encoders
+    half = positions // 2
+    assert products[Product(half, 32 * 3, 32)] == 4
+    assert products[Product(half, 32, 32 * 3)] == 4
+    assert products[Product(32 * 3, half, 32)] == 4
+    bound = matmul_bound(model, obs, epochs=10, repeats=1)
+    assert bound["minibatch"] == 8 and bound["products"] == sum(products.values())
+    for kind in ("bf16", "fp32", "best"):
+        assert np.isfinite(bound[f"{kind}_robot_steps_per_s"])
+        assert bound[f"{kind}_robot_steps_per_s"] > 0
+
+
+def test_collection_runs_the_policy_on_acting_slots_only(tmp_path):
+    """Worlds hold fewer robots than slots and finished robots wait for their world to
+    restart: the policy sees exactly the alive slots, each with its own observation, and
+    the others keep zero actions, log-probabilities and values."""
+    tr = Trainer(tiny_config(tmp_path), tmp_path, torch.device("cpu"))
+    calls = []
+    inner = tr.policy
+
+    def spy(obs):
+        calls.append({k: v.copy() for k, v in obs.items()})
+        return inner(obs)
+
+    tr.policy = spy
+    ro = tr.collect(8)
+    assert len(calls) == 8
+    assert 0 < ro.alive.sum() < ro.alive.size                     # some slots idle
+    for t, obs in enumerate(calls):
+        idx = np.flatnonzero(ro.alive[t])
+        assert len(obs["scans"]) == len(idx)
+        np.testing.assert_array_equal(obs["scans"], ro.obs["scans"][t, idx])
+    idle = ~ro.alive
+    assert not ro.actions[idle].any() and not ro.logp[idle].any() and not ro.values[idle].any()
+    assert np.all(ro.logp[ro.alive] != 0.0)

@@ -1,0 +1,123 @@
+"""Collision and goal events, freezing, noise and determinism of the World."""
+
+import numpy as np
+import pytest
+from giant_common.geometry import StaticGeometry
+from giant_sim.scenarios import Scenario, load_scenario
+from giant_sim.world import ACTIVE, ARRIVED, COLLIDED, World
+
+H = 0.1 / 4  # substep length with the default 4 substeps
+
+
+def world(starts, goals, segments=(), discs=()) -> World:
+    g = StaticGeometry(segments=np.array(segments).reshape(-1, 4),
+                       discs=np.array(discs).reshape(-1, 3), bounds=(-5, -5, 5, 5))
+    return World(Scenario("t", g, np.array(starts, float), np.array(goals, float)))
+
+
+def run(w: World, cmd, steps):
+    for _ in range(steps):
+        w.step(np.tile(cmd, (w.n, 1)))
+
+
+def test_wall_collision_time_and_freeze():
+    w = world([[0.0, 0.0, 0.0]], [[-4.0, 0.0]], segments=[[1.0, -2.0, 1.0, 2.0]])
+    run(w, [1.0, 0.0], 12)
+    assert w.status[0] == COLLIDED and w.collided_with[0] == "static"
+    # Touching means centre closer than 0.2 m to the wall: travel > 0.8 m at 1 m/s.
+    assert 0.8 <= w.event_time[0] <= 0.8 + H + 1e-9
+    frozen = w.poses.copy()
+    run(w, [1.0, 0.0], 5)
+    np.testing.assert_array_equal(w.poses, frozen)
+
+
+def test_obstacle_collision():
+    w = world([[0.0, 0.0, 0.0]], [[-4.0, 0.0]], discs=[[1.5, 0.0, 0.5]])
+    run(w, [1.0, 0.0], 12)
+    assert w.status[0] == COLLIDED
+    assert 0.8 <= w.event_time[0] <= 0.8 + H + 1e-9
+
+
+def test_head_on_robots_both_collide_at_same_time():
+    w = world([[-1.0, 0.0, 0.0], [1.0, 0.0, np.pi]], [[4, 4], [-4, -4]])
+    run(w, [0.5, 0.0], 20)
+    assert list(w.status) == [COLLIDED, COLLIDED]
+    # Gap of 1.6 m closes at 1 m/s.
+    assert w.event_time[0] == w.event_time[1]
+    assert 1.6 <= w.event_time[0] <= 1.6 + H + 1e-9
+    assert w.collided_with == ["robot_1", "robot_0"]
+
+
+def test_goal_reached_time_and_freeze():
+    w = world([[0.0, 0.0, 0.0]], [[1.0, 0.0]])
+    run(w, [0.5, 0.0], 30)
+    assert w.status[0] == ARRIVED
+    assert 1.6 - 1e-9 <= w.event_time[0] <= 1.6 + H + 1e-9
+    assert w.poses[0, 0] == pytest.approx(0.8, abs=0.5 * H + 1e-9)
+    assert w.done
+
+
+def test_arrived_robot_stays_an_obstacle():
+    # Robot 0 arrives and is frozen; robot 1 then drives into it and is the one that collided.
+    w = world([[0.0, 0.0, 0.0], [3.0, 0.0, np.pi]], [[0.5, 0.0], [-4.0, 0.0]])
+    for _ in range(60):
+        w.step(np.array([[0.5, 0.0], [0.5, 0.0]]))
+    assert w.status[0] == ARRIVED and w.status[1] == COLLIDED
+    assert w.collided_with[1] == "robot_0"
+
+
+def test_noise_is_seeded_and_only_on_observations():
+    sc = load_scenario("random", agents=5, seed=3)
+    a, b, c = (World(sc, seed=s, noise=True) for s in (1, 1, 2))
+    oa, ob, oc = a.observe(), b.observe(), c.observe()
+    np.testing.assert_array_equal(oa.scans, ob.scans)
+    np.testing.assert_array_equal(oa.poses, ob.poses)
+    assert not np.array_equal(oa.scans, oc.scans)
+    truth = a.scan()
+    np.testing.assert_array_equal(a.poses, sc.starts)  # ground truth untouched
+    err = np.abs(oa.poses[:, :2] - a.poses[:, :2])
+    assert np.all(err <= 0.1) and np.any(err > 0.0)
+    clean = World(sc, noise=False).observe()
+    np.testing.assert_array_equal(clean.scans, truth)
+
+
+def test_lidar_noise_statistics():
+    sc = load_scenario("random", agents=25, seed=0)
+    w = World(sc, seed=0, noise=True)
+    truth = w.scan()
+    rel = []
+    for _ in range(20):
+        o = w.observe()
+        hit = truth < 3.4
+        rel.append((o.scans[hit] - truth[hit]) / truth[hit])
+    rel = np.concatenate(rel)
+    assert np.std(rel) == pytest.approx(0.035, rel=0.1)
+    assert abs(np.mean(rel)) < 0.003
+
+
+def test_deterministic_episode():
+    sc = load_scenario("circle", agents=8, seed=4)
+    runs = []
+    for _ in range(2):
+        w = World(sc, seed=4, noise=True)
+        rng = np.random.default_rng(0)
+        for _ in range(30):
+            w.step(np.column_stack([rng.uniform(0, 1, 8), rng.uniform(-1, 1, 8)]))
+        runs.append((w.poses.copy(), w.status.copy(), w.observe().scans))
+    for x, y in zip(runs[0], runs[1], strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert np.any(runs[0][1] == ACTIVE) or np.any(runs[0][1] != ACTIVE)
+
+
+def test_polygon_obstacle_contacts_lidar_and_grid():
+    from giant_sim.occupancy import OCCUPIED, occupancy_grid
+
+    g = StaticGeometry(bounds=(-3, -3, 3, 3))
+    g.add_polygon(np.array([[1.0, -0.5], [2.0, -0.5], [2.0, 0.5], [1.0, 0.5]]))
+    w = World(Scenario("poly", g, np.array([[0.0, 0.0, 0.0]]), np.array([[-2.0, 0.0]])))
+    assert w.scan()[0, 60] == pytest.approx(1.0, abs=1e-12)   # the face at x = 1
+    run(w, [1.0, 0.0], 12)
+    assert w.status[0] == COLLIDED and 0.8 <= w.event_time[0] <= 0.8 + H + 1e-9
+    gm = occupancy_grid(g, 0.05)
+    inside = gm.world_to_cell(np.array([1.5, 0.0]))
+    assert gm.data[inside[0], inside[1]] == OCCUPIED
