@@ -11,7 +11,7 @@ local_nav_node:
     # robot_namespaces (string array, default empty) and num_robots select the robots served;
     # see README. An empty list cannot be written here: ROS parameter files cannot type [].
     num_robots: 0
-    neighbour_source: tracked_clusters   # tracked_clusters (the tracker's topic) | none
+    neighbour_source: tracker  # tracker (tracker_node's tracked_clusters topic) | none
     stale_timeout_s: 0.5      # scan/odom older than this -> zero Twist
     batch_window_s: 0.01      # pending scans of several robots are batched for this long at most
     arrival_margin_m: 0.15    # stop when odometry reads the goal within episode.goal_tolerance minus
@@ -36,10 +36,16 @@ local_nav_node:
     observation:
       goal_distance_clip: 10.0  # m; farther goals/targets read as this far (direction kept)
       max_neighbours: 16        # graph nodes kept (nearest first); padded with a mask
-    safety:
-      shield: true              # LiDAR collision shield (giant_local_nav.shield): slow the policy's
-                                # forward speed when the commanded motion would bring the body
-                                # within shield_margin_m of a scan return; turning is never limited
+    safety:                     # the safety layer (giant_local_nav.safety) between the policy and
+                                # cmd_vel: the LiDAR collision shield slows the forward speed when
+                                # the commanded motion would bring the body within shield_margin_m
+                                # of a scan return (turning is never limited), and the deadlock
+                                # recovery (recovery.* below) moves a robot the shield holds still
+      enabled: true             # one switch for both. On in the node: a robot-facing node is the
+                                # last software between a learned policy and the motors, and the
+                                # layer can only slow, stop or back a robot off (the learned policy
+                                # alone grazes door jambs). Off = the paper's GIANT alone, what
+                                # giant_eval measures by default (giant_eval --safety on|off)
       shield_margin_m: 0.03     # m between body and returns (3 x the sim's LiDAR noise at 0.3 m)
       shield_horizon_s: 0.2     # s of commanded motion that must stay clear (two control periods)
       shield_previous_scan: true  # also check the previous scan's returns, moved by odometry's
@@ -47,10 +53,10 @@ local_nav_node:
                                 # angle can fall between the beams of one scan
       shield_edge_extension_m: 0.2  # m a wall may run on, unseen, past its last return toward the
                                 # next beam (its end -- a jamb -- is rarely hit); 0 = returns only
-    recovery:                   # deadlock recovery (giant_local_nav.recovery): a robot the shield has
-                                # held still for its patience turns to the most open rear direction,
-                                # drives away and waits, so the other robot can pass; needs the shield
-      enabled: true
+    recovery:                   # deadlock recovery (giant_local_nav.recovery), part of the safety
+                                # layer (safety.enabled): a robot the shield has held still for its
+                                # patience turns to the most open rear direction, drives away and
+                                # waits, so the other robot can pass
       patience_s: [2.0, 5.0]    # s blocked before recovering, drawn uniformly per robot and time
                                 # (two robots blocking each other must not give up together)
       retreat_speed: 0.3        # m/s driving away (still shielded)

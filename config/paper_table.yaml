@@ -1,15 +1,18 @@
 # The paper's Table (success %, stuck % / collision %, extra time s, average speed m/s), for
 # the README's comparison and the table writer. Columns: agents per scenario as in `grid`.
+# giant_eval --table runs every grid cell twice, the methods alone (comparable with the paper)
+# and with our safety layer, on the TEST seeds (evaluation/splits.py).
 grid:
   circle_eval: [10, 20, 40]
   doorway_eval: [5, 10, 15]
   corridor_eval: [8, 12, 16]
   random_eval: [10, 20, 40]
+episodes: 30        # per cell of the grid, each block (giant_eval --table; --episodes overrides)
 ablation:
   scenario: doorway_eval
   agents: 15
-  methods: [giant, giant-no-gp, giant-no-gnn, giant-no-shield]   # the last: not in the paper,
-                                                                  # the policy without our shield
+  episodes: 250     # as the paper's ablation (--ablation-episodes overrides)
+  methods: [giant, giant-no-gp, giant-no-gnn]   # the methods alone (no safety layer)
   # The paper's ablation table (250 trials each), per method: success %, stuck %, collision %,
   # extra time s, average speed m/s.
   paper:

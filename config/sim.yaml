@@ -24,3 +24,18 @@ sim_node:
     max_time_s: 0.0             # hold_when_done time limit in sim seconds; 0 = robot.yaml episode.max_time_s
     scan_drop_fraction: 0.0     # fault injection: share of scans not published (seeded by seed;
                                 # lockstep does not wait for the robots whose scan was dropped)
+    # Localisation tests (giant_sim.localisation_sim); both off: nothing changes. The LiDAR's
+    # mount pose is robot.yaml's lidar.mount_x/mount_y/mount_yaw (sim_node raycasts from it and
+    # publishes the scan in <ns>/laser when it is off-centre).
+    odom_drift:                 # odometry drifts as wheel odometry does (only while driving)
+      enabled: false
+      scale_sigma: 0.02         # initial distance-scale error, N(0, sigma) per robot (seeded)
+      scale_walk: 0.005         # its random walk per sqrt(m) driven
+      curvature_sigma: 0.03     # initial heading bias in rad per m driven, N(0, sigma) per robot
+      curvature_walk: 0.02      # its random walk, rad/m per sqrt(m) driven
+    amcl_pose:                  # <ns>/amcl_pose (geometry_msgs/PoseWithCovarianceStamped, frame map)
+      enabled: false
+      rate_hz: 5.0              # measurements of the true pose per sim second
+      latency_s: 0.2            # published this long after its stamp (AMCL is late)
+      position_sigma_m: 0.03    # Gaussian noise per axis (and the published covariance)
+      yaw_sigma_rad: 0.02

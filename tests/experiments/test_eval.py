@@ -6,7 +6,14 @@ import eval_reference
 import numpy as np
 import pytest
 from giant_experiments.evaluation.harness import EpisodeSpec, run_episode
-from giant_experiments.evaluation.metrics import COLLISION, STUCK, SUCCESS, aggregate, robot_records
+from giant_experiments.evaluation.metrics import (
+    COLLISION,
+    STUCK,
+    SUCCESS,
+    RobotRecord,
+    aggregate,
+    robot_records,
+)
 from giant_experiments.evaluation.table import Cell, load_cell, save_cell, write_table
 from giant_sim.controllers import goal_seeking
 from giant_sim.lidar import beam_angles
@@ -118,24 +125,94 @@ def test_harness_replans_like_planner_node():
 
 
 def test_table_writer_paper_layout(tmp_path):
+    from giant_experiments.evaluation.runner import cell_row
+
     rows = []
-    for method in ("nh-orca", "giant"):
-        cell = Cell(method, "circle_eval", 10, "truth")
+    for method, safety in (("nh-orca", False), ("giant", False), ("giant", True)):
+        cell = Cell(method, "circle_eval", 10, "truth", safety)
         r = run_episode(Seek(), EpisodeSpec("circle_eval", 10, 0, "truth", max_time_s=30.0))
-        row = {"method": method, "scenario": "circle_eval", "agents": 10, "neighbours": "truth",
-               "episodes": 1, **r.summary}
+        ep = {"seed": 0, "records": [x.to_dict() for x in r.records]}
+        row = cell_row(method, "circle_eval", 10, "truth", "paper", 0, [ep], "fp", safety)
+        assert row["success_rate"] == r.summary["success_rate"]    # unchanged by the CI
         save_cell(tmp_path, cell, row)
         assert load_cell(tmp_path, cell, 1) == row
         assert load_cell(tmp_path, cell, 2) is None     # other episode count: rerun
         rows.append(row)
     md = write_table(tmp_path, rows).read_text()
     assert "| success | nh-orca |" in md and "| success | paper GIANT | 100 | 100 | 95 |" in md
+    alone, safety = md.index("## The methods alone"), md.index("## With the safety layer")
+    assert alone < md.index("| success | giant | ") < safety < md.rindex("| success | giant | ")
+    assert md.count("paper GIANT") == 4                  # only in the block of the methods alone
     assert "Circle (r 7.5 m) 10" in md and "Random (8 obst.) 40" in md
-    assert "## Ablation" in md
+    assert "## Ablation" in md and "bootstrap over episodes" in md
     table = json.loads((tmp_path / "table.json").read_text())
-    assert {tuple(sorted(r)) for r in table} == {tuple(sorted(
-        ["method", "scenario", "agents", "neighbours", "episodes", "success_rate",
-         "collision_rate", "stuck_rate", "extra_time_s", "avg_speed_mps"]))}
+    assert [(r["method"], r["safety"]) for r in table] == [("nh-orca", False), ("giant", False),
+                                                             ("giant", True)]
+    for r in table:
+        for k in ("success_rate", "collision_rate", "stuck_rate", "extra_time_s",
+                  "avg_speed_mps"):
+            lo, hi = r[k + "_ci95"]
+            assert lo == pytest.approx(r[k]) == pytest.approx(hi)   # one episode: no spread
+
+
+def test_bootstrap_interval_is_over_episodes_and_seeded():
+    """Robots of one episode move together, so the interval is as wide as the episodes'
+    spread, not narrowed by the robot count; the same episodes give the same interval."""
+    from giant_experiments.evaluation.metrics import RobotRecord, bootstrap_intervals
+
+    def episode(ok: bool, robots: int = 15) -> list:
+        return [RobotRecord(SUCCESS if ok else STUCK, 10.0 if ok else 120.0, 8.0, 0.5)] * robots
+
+    eps = [episode(k % 5 != 0) for k in range(30)]          # 24 of 30 episodes succeed
+    ci = bootstrap_intervals(eps)
+    assert ci == bootstrap_intervals(eps)
+    lo, hi = ci["success_rate_ci95"]
+    assert lo < 0.8 < hi
+    # the binomial interval over episodes (n = 30, p = 0.8) has a half-width of ~0.14;
+    # one over 450 independent robots would be ~0.04
+    assert 0.2 < hi - lo < 0.36
+    assert ci["stuck_rate_ci95"] == pytest.approx([1 - hi, 1 - lo])
+    # 1 robot or 15 per episode, moving together: the same interval
+    assert bootstrap_intervals([e[:1] for e in eps])["success_rate_ci95"] == [lo, hi]
+
+
+def test_seed_splits():
+    from giant_experiments.evaluation.splits import (
+        DEV_FIRST_SEED,
+        TEST_FIRST_SEED,
+        check_seeds,
+        first_seed,
+        refuse_tuning_on_test,
+        split_of,
+    )
+
+    assert split_of(TEST_FIRST_SEED) == "test" and split_of(DEV_FIRST_SEED - 1) == "test"
+    assert split_of(DEV_FIRST_SEED) == "dev" and split_of(0) == "none"
+    assert first_seed("dev") == DEV_FIRST_SEED
+    check_seeds("test", TEST_FIRST_SEED, 250)
+    with pytest.raises(ValueError, match="not in the test split"):
+        check_seeds("test", DEV_FIRST_SEED - 5, 10)
+    with pytest.raises(ValueError, match="accepted"):
+        first_seed("train")
+    refuse_tuning_on_test(range(DEV_FIRST_SEED, DEV_FIRST_SEED + 3), "sweep")
+    with pytest.raises(ValueError, match="development seeds"):
+        refuse_tuning_on_test([DEV_FIRST_SEED, TEST_FIRST_SEED], "sweep")
+
+
+def test_giant_eval_states_the_rule_and_checks_the_split(capsys):
+    from giant_experiments.evaluation import cli
+
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--help"])
+    assert e.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "TEST split is seeds 10000..99999" in out and "seeds >= 100000" in out
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--method", "nh-orca", "--split", "dev", "--seed", "10000"])
+    assert e.value.code == 2 and "not in the dev split" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        cli.main(["--table", "--seed", "0"])
+    assert e.value.code == 2 and "not in the test split" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- stored references
@@ -150,22 +227,40 @@ def reference_model_dir(tmp_path_factory):
                          ids=["-".join(map(str, c[:3])) for c in eval_reference.CASES])
 def test_seeded_episode_matches_stored_reference(index, reference_model_dir):
     """Speed work on the harness, the trackers and the policies must not change a result:
-    every robot record and the whole trajectory equal, bit for bit, what the code produced
-    before (tests/data/eval_reference.json; see tests/eval_reference.py)."""
+    outcomes, step counts and per-step statuses exactly, every time, length, speed and pose
+    to eval_reference.RTOL / ATOL (tests/data/eval_reference.json; see
+    tests/eval_reference.py for why a tolerance and why this one)."""
     stored = json.loads(eval_reference.DATA.read_text())[index]
     got = eval_reference.run_case(eval_reference.CASES[index], reference_model_dir)
     assert got["case"] == stored["case"]
-    assert got["records"] == stored["records"]
-    assert got["summary"] == stored["summary"]
     assert got["steps"] == stored["steps"]
-    assert got["trajectory_sha256"] == stored["trajectory_sha256"]
+    assert [r["outcome"] for r in got["records"]] == [r["outcome"] for r in stored["records"]]
     assert got["statuses_sha256"] == stored["statuses_sha256"]
+    assert eval_reference.close(got["records"], stored["records"]), got["records"]
+    assert eval_reference.close(got["summary"], stored["summary"]), got["summary"]
+    assert got["trajectory_rows"] == stored["trajectory_rows"]
+    assert eval_reference.poses_close(got["trajectory"], stored["trajectory"])
+
+
+def test_reference_comparison_tolerates_the_last_bit_only():
+    """The comparison the reference test uses: the AVX2/AVX-512 last-bit difference passes,
+    a change of behaviour (a pose off by a millimetre, another outcome) does not."""
+    close, poses_close = eval_reference.close, eval_reference.poses_close
+    assert close({"v": 0.9661957108992583, "o": "success"}, {"v": 0.9661957108992585,
+                                                              "o": "success"})
+    assert not close({"v": 0.966}, {"v": 0.967})
+    assert not close({"o": "success"}, {"o": "stuck"})
+    assert not close([1.0, 2.0], [1.0])
+    a = np.array([[[1.0, 2.0, np.pi - 1e-12]]])
+    b = np.array([[[1.0 + 1e-15, 2.0, -np.pi + 1e-12]]])      # the same heading, wrapped
+    assert poses_close(a, b)
+    assert not poses_close(a, b + np.array([1e-3, 0.0, 0.0]))
 
 
 # --------------------------------------------------------------------------- table runner
 
-TINY = {"grid": {"circle_eval": [2, 3]},
-        "ablation": {"scenario": "circle_eval", "agents": 3,
+TINY = {"grid": {"circle_eval": [2, 3]}, "episodes": 2,
+        "ablation": {"scenario": "circle_eval", "agents": 3, "episodes": 3,
                      "methods": ["giant", "giant-no-gp"],
                      "paper": {"giant": {"success": 96.7, "stuck": 3.3, "collision": 0.0,
                                          "extra_time": 18.7, "speed": 0.42}}},
@@ -177,7 +272,11 @@ TINY = {"grid": {"circle_eval": [2, 3]},
 
 @pytest.fixture
 def tiny_table(monkeypatch):
-    """A 1-scenario, 2-count grid; giant-no-gp's model 'missing'; every run_job counted."""
+    """A 1-scenario, 2-count grid; giant-no-gp's model 'missing'; every run_job counted. The
+    safety layer is helper code's: here safety=True builds the method with NH-ORCA's
+    safety margin doubled, so that a safety cell differs from the method alone."""
+    import dataclasses
+
     from giant_experiments.evaluation import runner, table
     from giant_local_nav.models import ModelError
 
@@ -185,10 +284,14 @@ def tiny_table(monkeypatch):
     monkeypatch.setattr(runner, "paper", lambda: TINY)
     real_make = runner.make_policy
 
-    def make(method, model=None):
+    def make(method, model=None, safety=False):
         if method == "giant-no-gp":
             raise ModelError("no shipped model for variant 'no_gp' (test)")
-        return real_make(method, model)
+        policy = real_make(method, model)
+        if safety and method == "nh-orca":
+            policy.cfg = dataclasses.replace(policy.cfg,
+                                             safety_margin_m=2 * policy.cfg.safety_margin_m)
+        return policy
 
     monkeypatch.setattr(runner, "make_policy", make)
     ran = []
@@ -202,46 +305,73 @@ def tiny_table(monkeypatch):
     return runner, ran
 
 
-def _run_tiny(runner, out, **kw):
-    return runner.run_table(out, ["nh-orca", "giant"],
+def _run_tiny(runner, out, methods=("nh-orca", "giant"), safety=(False,), **kw):
+    kw = {"seed": 0, "gif": True, **kw}
+    return runner.run_table(out, list(methods),
                             {"nh-orca": "truth", "giant": "truth", "giant-no-gp": "truth"},
-                            episodes=2, seed=0, noise="paper", workers=1, progress=False,
-                            log=lambda m: None, **kw)
+                            noise="paper", workers=1, progress=False, log=lambda m: None,
+                            safety=safety, **kw)
 
 
 def test_table_runner_writes_outputs_and_resumes(tmp_path, tiny_table):
     runner, ran = tiny_table
     rows, problems = _run_tiny(runner, tmp_path)
-    # 2 methods x 2 counts (the ablation's giant cell is the grid's circle-3 one), 2 episodes
-    # each, plus the GIF episode; giant-no-gp is reported, not run.
-    assert len(ran) == 4 * 2 + 1
-    assert [(r["method"], r["agents"], r["episodes"]) for r in rows] == [
-        ("nh-orca", 2, 2), ("nh-orca", 3, 2), ("giant", 2, 2), ("giant", 3, 2)]
+    # 2 methods x 2 counts, 2 episodes each, except the ablation's giant cell (the grid's
+    # circle-3 one): 3 episodes; plus the GIF episode; giant-no-gp is reported, not run.
+    assert len(ran) == 4 * 2 + 1 + 1
+    assert [(r["method"], r["agents"], r["episodes"], r["safety"]) for r in rows] == [
+        ("nh-orca", 2, 2, False), ("nh-orca", 3, 2, False), ("giant", 2, 2, False),
+        ("giant", 3, 3, False)]
     assert len(problems) == 1 and problems[0].startswith("giant-no-gp: ModelError")
     md = (tmp_path / "table.md").read_text()
     assert "| success | nh-orca |" in md and "| success | paper GIANT | 3.0 | 4.0 |" in md
-    assert "| giant-no-gp | n/a |" in md and "- giant-no-gp: ModelError" in md
-    assert "| paper giant | 96.7 | 3.3 / 0.0 | 18.7 | 0.42 |" in md
+    assert "| giant-no-gp | - | n/a |" in md and "- giant-no-gp: ModelError" in md
+    assert "| paper giant | 250 | 96.7 | 3.3 / 0.0 | 18.7 | 0.42 |" in md
     vs = (tmp_path / "table_vs_paper.md").read_text()
-    ok = rows[0]["success_rate"]
-    assert f"| nh-orca | **{100 * ok:.1f}** (1.0) |" in vs
+    ok, ci = rows[0]["success_rate"], rows[0]["success_rate_ci95"]
+    assert (f"| nh-orca | **{100 * ok:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]** (1.0) |"
+            in vs)
     assert "| drl-nav | **n/a** (-) | **n/a** (-) |" in vs
+    assert "Only the first block, **the methods alone**, is comparable with the paper" in vs
     table = json.loads((tmp_path / "table.json").read_text())
-    assert [r["agents"] for r in table] == [2, 3, 2, 3]
+    assert [(r["agents"], r["safety"]) for r in table] == [(2, False), (3, False)] * 2
     assert (tmp_path / "bars_circle_eval.png").stat().st_size > 0
     assert (tmp_path / "circle_eval.gif").read_bytes()[:3] == b"GIF"
-    # seeded: every cell's aggregate is what its two episodes give
-    e = rows[1]["episode_records"]
-    assert [x["seed"] for x in e] == [0, 1]
+    # seeded: every cell's aggregate is what its episodes give
+    assert [x["seed"] for x in rows[1]["episode_records"]] == [0, 1]
     # restarted with the same arguments: nothing to run, same rows
     ran.clear()
     again, _ = _run_tiny(runner, tmp_path)
     assert ran == [] and again == rows
+    # fewer episodes: served by the stored cells, nothing runs
+    fewer, _ = _run_tiny(runner, tmp_path, episodes=1, ablation_episodes=1)
+    assert ran == [] and [r["episodes"] for r in fewer] == [1] * 4
+    assert fewer[0]["success_rate"] == aggregate([RobotRecord(**d) for d in rows[0][
+        "episode_records"][0]["records"]])["success_rate"]
     # another first seed: every cell runs again
     rows3, _ = runner.run_table(tmp_path, ["nh-orca"], {"nh-orca": "truth"}, episodes=2, seed=5,
                                 noise="paper", workers=1, gif=False, progress=False,
-                                log=lambda m: None)
+                                log=lambda m: None, safety=(False,))
     assert len(ran) == 4 and [r["seed"] for r in rows3] == [5, 5]
+
+
+def test_table_has_both_blocks(tmp_path, tiny_table):
+    """Every grid cell once with the method alone and once behind the safety layer; the
+    safety cells are their own cells (stored apart, rerun apart) and say so."""
+    runner, ran = tiny_table
+    rows, _ = _run_tiny(runner, tmp_path, methods=("nh-orca",), safety=(False, True), gif=False)
+    assert [(r["agents"], r["safety"]) for r in rows] == [(2, False), (3, False), (2, True),
+                                                           (3, True)]
+    assert len(ran) == 8 and sum(j.spec.safety for j in ran) == 4
+    assert (tmp_path / "cells" / "nh-orca__circle_eval__2__truth__safety.json").is_file()
+    assert rows[0]["fingerprint"] != rows[2]["fingerprint"]
+    vs = (tmp_path / "table_vs_paper.md").read_text()
+    assert vs.index("# The methods alone") < vs.index("# With the safety layer (ours")
+    block2 = vs[vs.index("# With the safety layer"):vs.index("## Ablation")]
+    assert "(1.0)" not in block2                    # no paper figures beside our layer
+    ran.clear()
+    only_off, _ = _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
+    assert ran == [] and all(not r["safety"] for r in only_off)
 
 
 def test_table_runner_resumes_an_interrupted_cell(tmp_path, tiny_table, monkeypatch):
@@ -255,25 +385,19 @@ def test_table_runner_resumes_an_interrupted_cell(tmp_path, tiny_table, monkeypa
 
     monkeypatch.setattr(runner, "run_jobs", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        runner.run_table(tmp_path, ["nh-orca"], {"nh-orca": "truth"}, episodes=2, seed=0,
-                         noise="paper", workers=1, gif=False, progress=False,
-                         log=lambda m: None)
+        _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
     first = ran[0]
     partial = json.loads((tmp_path / "cells" / f"{first.key}.partial.json").read_text())
     assert [e["seed"] for e in partial["episodes"]] == [first.spec.seed]
     monkeypatch.setattr(runner, "run_jobs", real_jobs)
     ran.clear()
-    rows, problems = runner.run_table(tmp_path, ["nh-orca"], {"nh-orca": "truth"}, episodes=2,
-                                      seed=0, noise="paper", workers=1, gif=False,
-                                      progress=False, log=lambda m: None)
+    rows, problems = _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
     assert len(ran) == 3 and (first.key, first.spec.seed) not in {(j.key, j.spec.seed)
                                                                     for j in ran}
     assert [r["episodes"] for r in rows] == [2, 2] and problems == []
     assert not list((tmp_path / "cells").glob("*.partial.json"))
     # the resumed cell equals one run in one go
-    fresh, _ = runner.run_table(tmp_path / "fresh", ["nh-orca"], {"nh-orca": "truth"},
-                                episodes=2, seed=0, noise="paper", workers=1, gif=False,
-                                progress=False, log=lambda m: None)
+    fresh, _ = _run_tiny(runner, tmp_path / "fresh", methods=("nh-orca",), gif=False)
     strip = [{k: v for k, v in r.items() if k != "episode_records"} for r in rows]
     assert strip == [{k: v for k, v in r.items() if k != "episode_records"} for r in fresh]
 
@@ -365,16 +489,78 @@ def test_stand_still_policy_keeps_every_robot_active_to_the_limit():
     assert [r.outcome for r in res.records] == [STUCK] * 3
 
 
-def test_cell_fingerprint_follows_model_protocol_and_layout():
-    """A stored cell is reused only for the same model, episode rules and scenario layout."""
-    from giant_experiments.evaluation.harness import protocol
-    from giant_experiments.evaluation.runner import cell_fingerprint, model_fingerprint
+def test_cell_fingerprint_covers_everything_a_result_depends_on(tmp_path, monkeypatch):
+    """A stored cell is reused only under the same method configuration (safety settings
+    included), model file, episode rules, scenario file, generator code and evaluation
+    version: changing any one of them changes the fingerprint, changing none does not."""
+    import dataclasses
+    import types
 
-    fp = model_fingerprint("nh-orca")
-    assert fp == f"|{protocol()}" and "replan=" in fp and "path_window=" in fp
-    assert "cost_weight=" in fp and "max_planning_time" not in fp
-    a = cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
-    assert a == cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 8, "truth"), 0)
-    assert a != cell_fingerprint(fp, Cell("nh-orca", "corridor_eval", 12, "truth"), 0)
-    assert a != cell_fingerprint(fp, Cell("nh-orca", "random_eval", 8, "truth"), 0)
-    assert a != cell_fingerprint(fp, Cell("nh-orca", "random_eval", 8, "truth"), 1)
+    from giant_experiments.evaluation import runner
+
+    cell = Cell("nh-orca", "corridor_eval", 8, "truth")
+
+    def fp(c=cell, seed=0, safety=False):
+        return runner.digest(runner.cell_fingerprint(
+            runner.method_fingerprint(c.method, None, safety, c.neighbours), c, seed))
+
+    base = fp()
+    assert base == fp()
+    assert base != fp(Cell("nh-orca", "corridor_eval", 12, "truth"))
+    assert base != fp(Cell("nh-orca", "random_eval", 8, "truth"))
+    assert base != fp(seed=1)                                      # another layout
+    whole = runner.method_fingerprint("nh-orca")
+    assert whole["policy"]["cfg"]["safety_margin_m"] > 0           # the resolved config
+    assert "cost_weight=" in whole["protocol"] and "replan=" in whole["protocol"]
+    real_make = runner.make_policy
+
+    def changed(field, factor):
+        def make(method, model=None, safety=False):
+            p = real_make(method, model)
+            p.cfg = dataclasses.replace(p.cfg, **{field: factor * getattr(p.cfg, field)})
+            return p
+        return make
+
+    for field in ("safety_margin_m", "neighbor_dist_m"):           # any parameter it reads
+        with monkeypatch.context() as m:
+            m.setattr(runner, "make_policy", changed(field, 1.5))
+            assert fp() != base
+    with monkeypatch.context() as m:                               # the safety switch
+        m.setattr(runner, "make_policy", lambda method, model=None, safety=False:
+                  real_make(method, model))
+        assert fp(safety=True) != base
+    with monkeypatch.context() as m:                               # the episode rules
+        m.setattr(runner, "protocol", lambda: "plan=other")
+        assert fp() != base
+    with monkeypatch.context() as m:
+        m.setattr(runner, "EVALUATION_VERSION", runner.EVALUATION_VERSION + 1)
+        assert fp() != base
+    scenario = tmp_path / "corridor_eval.yaml"                     # the scenario file
+    scenario.write_text(runner.scenario_file("corridor_eval").read_text() + "# edited\n")
+    with monkeypatch.context() as m:
+        m.setattr(runner, "scenario_file", lambda name: scenario)
+        assert fp() != base
+    with monkeypatch.context() as m:                               # the generator code
+        m.setattr(runner, "GENERATOR_MODULES", ("giant_sim.scenarios",))
+        assert fp() != base
+    model = tmp_path / "model.onnx"                                # the model file
+    model.write_bytes(b"one")
+    fake = types.SimpleNamespace(path=str(model), name="fake")
+    with monkeypatch.context() as m:
+        m.setattr(runner, "make_policy", lambda method, model=None, safety=False: fake)
+        one = fp()
+        model.write_bytes(b"two")
+        assert fp() != one
+    assert fp() == base                                           # and back: reused
+
+
+def test_changed_fingerprint_reruns_a_stored_cell(tmp_path, tiny_table, monkeypatch):
+    runner, ran = tiny_table
+    _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
+    assert len(ran) == 4
+    ran.clear()
+    _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
+    assert ran == []
+    monkeypatch.setattr(runner, "EVALUATION_VERSION", runner.EVALUATION_VERSION + 1)
+    _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
+    assert len(ran) == 4

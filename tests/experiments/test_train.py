@@ -19,8 +19,8 @@ from giant_common.config import ConfigError  # noqa: E402
 R = RewardConfig()
 
 
-def tiny_config(tmp_path, **ppo):
-    return from_dict({"seed": 3, "threads": 1, "output_dir": str(tmp_path),
+def tiny_config(tmp_path, variant="giant", **ppo):
+    return from_dict({"seed": 3, "threads": 1, "output_dir": str(tmp_path), "variant": variant,
                       "env": {"worlds": 2, "max_robots": 4,
                               "robots": {n: [2, 4] for n in ("random", "circle", "plus",
                                                              "doorway", "room", "hallway")}},
@@ -132,10 +132,20 @@ def test_exported_checkpoint_runs_in_onnx_policy(tmp_path):
 
 
 def test_bad_config_is_a_clear_error():
-    with pytest.raises(ConfigError, match="unknown keys.*worldz.*accepted"):
+    with pytest.raises(ConfigError, match=r"unknown parameter.*'env\.worldz'.*accepted.*"
+                                          r"'env\.worlds'"):
         from_dict({"env": {"worldz": 3}})
-    with pytest.raises(ConfigError, match="expected a number"):
+    with pytest.raises(ConfigError, match=r"'ppo\.epochs' must be an integer >= 1, got 'many'"):
         from_dict({"ppo": {"epochs": "many"}})
+    with pytest.raises(ConfigError, match=r"'variant' must be one of \['giant', .*'drl_nav'\]"):
+        from_dict({"variant": "drl-nav"})
+    with pytest.raises(ConfigError, match=r"'env\.robots\.circle' must be \[lo, hi\] with "
+                                          r"1 <= lo <= hi, got \[5, 2\]"):
+        from_dict({"env": {"robots": {"circle": [5, 2]}}})
+    with pytest.raises(ConfigError, match=r"'env\.noise' must be true or false"):
+        from_dict({"env": {"noise": "yes"}})
+    # PyYAML reads 1.0e6 (no sign in the exponent) as a string: it is meant as a number
+    assert from_dict({"ppo": {"robot_steps": "1.0e6"}}).ppo.robot_steps == 1e6
     assert isinstance(ActorCritic("no_gnn"), ActorCritic)
 
 
@@ -334,3 +344,111 @@ def test_collection_runs_the_policy_on_acting_slots_only(tmp_path):
     idle = ~ro.alive
     assert not ro.actions[idle].any() and not ro.logp[idle].any() and not ro.values[idle].any()
     assert np.all(ro.logp[ro.alive] != 0.0)
+
+
+@pytest.mark.parametrize("variant", ["giant", "no_gnn", "drl_nav"])
+def test_every_variant_is_a_task_of_the_one_environment_and_trainer(tmp_path, variant):
+    """GIANT and DRL-Nav differ only in their task: the same ``VecNavEnv`` and ``Trainer``
+    run both, with the task's sensor, inputs, network and model name."""
+    from giant_experiments.training.env import VecNavEnv
+    from giant_experiments.training.tasks import DrlNavTask, GiantTask, Task
+
+    tr = Trainer(tiny_config(tmp_path, variant), tmp_path, torch.device("cpu"))
+    task = tr.env.task
+    assert type(tr.env) is VecNavEnv and isinstance(task, Task)
+    assert isinstance(task, DrlNavTask if variant == "drl_nav" else GiantTask)
+    assert task.variant == variant and tr.model.variant == variant
+    assert tr.model.obs_cfg == task.obs_cfg
+    shapes = task.obs_cfg.input_shapes(variant)
+    assert list(tr.env.obs) == list(shapes)
+    for name, shape in shapes.items():       # "batch" and "neighbours" are free dimensions
+        got = tr.env.obs[name].shape
+        assert len(got) == len(shape), name
+        assert all(g == w for g, w in zip(got, shape, strict=True) if isinstance(w, int)), name
+    beams = 512 if variant == "drl_nav" else 120
+    assert tr.env.world.params.lidar.beams == task.obs_cfg.beams == beams
+    assert task.model_file == {"giant": "giant.onnx", "no_gnn": "giant_no_gnn.onnx",
+                               "drl_nav": "drl_nav.onnx"}[variant]
+    assert ("DRL-Nav (config/drl_nav.yaml, as trained)" in task.card_sections()) == \
+        (variant == "drl_nav")
+    row = tr.step()
+    assert row["stage"] == "ppo" and np.isfinite(row["actor_loss"])
+
+
+def test_a_task_is_what_the_environment_asks_for(tmp_path):
+    """A task provides the sensor, the observation, the reward, the model and its name; the
+    environment feeds it the noisy perception and the true transition, and zeroes the reward
+    of idle slots. A task lacking a member is refused, naming it."""
+    from dataclasses import replace
+
+    from giant_common.robot import shared_params
+    from giant_experiments.training.env import VecNavEnv
+    from giant_experiments.training.tasks import GiantTask, Perception, Transition
+
+    cfg = tiny_config(tmp_path)
+    seen = []
+
+    class Constant(GiantTask):
+        """GIANT's inputs, reward 1 per step, for a 90-beam LiDAR."""
+
+        def world_params(self, params):
+            return replace(params, lidar=replace(params.lidar, beams=self.obs_cfg.beams))
+
+        def observation(self, p):
+            assert isinstance(p, Perception)
+            seen.append(p)
+            return super().observation(p)
+
+        def reward(self, step):
+            assert isinstance(step, Transition)
+            return np.ones(step.arrived.shape, np.float32)
+
+    obs_cfg = replace(ObservationConfig.default(), beams=90)
+    task = Constant("giant", cfg.reward, shared_params(), obs_cfg)
+    tr = Trainer(cfg, tmp_path, torch.device("cpu"), task=task)
+    assert tr.env.task is task and tr.env.world.params.lidar.beams == 90
+    assert tr.env.obs["scans"].shape[1:] == (obs_cfg.frames, 90)
+    p = seen[-1]
+    assert p.frames.shape == (cfg.env.worlds * cfg.env.max_robots, obs_cfg.frames, 90)
+    assert p.positions.shape == (cfg.env.worlds, cfg.env.max_robots, 2)
+    ro = tr.collect(6)
+    np.testing.assert_array_equal(ro.rewards, ro.alive.astype(np.float32))
+    assert 0 < ro.alive.sum() < ro.alive.size
+
+    class NoReward:
+        variant, obs_cfg, model_file = "giant", ObservationConfig.default(), "x"
+
+        def world_params(self, params): ...
+        def observation(self, p): ...
+        def build_model(self): ...
+        def card_sections(self): ...
+
+    with pytest.raises(TypeError, match=r"NoReward is not a training task.*\['reward'\]"):
+        VecNavEnv(cfg, task=NoReward())
+
+
+def test_checkpoint_of_classes_under_their_old_module_names_loads(tmp_path, monkeypatch):
+    """A checkpoint written before the package split pickled its classes under
+    ``giant_local_nav.training``; it loads with the same values into today's classes."""
+    import sys
+    import types
+
+    from giant_experiments.training.config import RewardConfig
+
+    old = types.ModuleType("giant_local_nav.training.config")
+
+    class Legacy:
+        pass
+
+    Legacy.__name__ = Legacy.__qualname__ = "RewardConfig"
+    Legacy.__module__ = old.__name__
+    old.RewardConfig = Legacy
+    monkeypatch.setitem(sys.modules, old.__name__, old)
+    obj = Legacy()
+    obj.__dict__.update(goal=7.0, collision=-3.0, social=-0.5, personal_space=0.2, progress=1.5)
+    path = save_checkpoint(tmp_path / "old.pt", {"reward": obj})
+    monkeypatch.delitem(sys.modules, old.__name__)
+    got = load_checkpoint(path)["reward"]
+    assert type(got) is RewardConfig
+    assert got == RewardConfig(goal=7.0, collision=-3.0, social=-0.5, personal_space=0.2,
+                               progress=1.5)

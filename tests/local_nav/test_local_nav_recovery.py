@@ -14,6 +14,7 @@ from giant_local_nav.controller import LocalNavigator, Status
 from giant_local_nav.observation import ObservationConfig
 from giant_local_nav.params import local_nav_params
 from giant_local_nav.recovery import DeadlockRecovery, Phase, RecoverySettings, retreat_bearing
+from giant_local_nav.safety import SafetyLayer
 from giant_sim.lidar import beam_angles, beam_layout
 from giant_sim.scenarios import Scenario
 from giant_sim.world import ACTIVE, World
@@ -159,7 +160,7 @@ def test_bad_recovery_settings_are_named(bad, match):
         RecoverySettings(**kw)
 
 
-def test_yaml_recovery_errors_name_the_key_and_recovery_needs_the_shield(tmp_path):
+def test_yaml_recovery_errors_name_the_key_and_the_layer_has_one_slot_per_robot(tmp_path):
     from giant_local_nav.params import default_path, local_nav_params
 
     text = default_path().read_text().replace("retreat_s: 1.5", "retreat_s: -1.5")
@@ -167,11 +168,11 @@ def test_yaml_recovery_errors_name_the_key_and_recovery_needs_the_shield(tmp_pat
     bad.write_text(text)
     with pytest.raises(ConfigError, match="recovery.*retreat_s"):
         local_nav_params(str(bad))
-    lp = local_nav_params()
-    assert lp.recovery and lp.deadlock_recovery(3) is not None
-    with pytest.raises(ValueError, match="needs the collision shield"):
-        LocalNavigator(3, lambda obs: obs, CFG, "giant", goal_tolerance=0.05,
-                       stale_timeout_s=0.5, recovery=lp.deadlock_recovery(3))
+    layer = SafetyLayer.from_params(local_nav_params(), 3, radius=SP.robot.radius,
+                                    w_max=SP.robot.w_max, lidar=SP.lidar)
+    assert layer is not None and layer.recovery is not None and layer.recovery.n == 3
+    with pytest.raises(ValueError, match="3 robot slots, the layer 2"):
+        SafetyLayer(2, layer.shield, ANGLES, RMAX, SP.robot.w_max, layer.recovery)
 
 
 class Forward:
@@ -191,15 +192,18 @@ def _wall_world() -> World:
     return World(sc, seed=0, noise=True)
 
 
-def _run(recovery: bool, seconds: float = 20.0) -> tuple[World, LocalNavigator, np.ndarray]:
-    """Run the wall world; returns it, the navigator and each robot's lowest y after the
-    first 3 s (by then both have reached the wall)."""
-    lp = local_nav_params()
+def _run(recovery: bool, seconds: float = 20.0) -> tuple[World, SafetyLayer, np.ndarray]:
+    """Run the wall world with the configured safety layer (its shield alone unless
+    ``recovery``); returns the world, the layer and each robot's lowest y after the first
+    3 s (by then both have reached the wall)."""
     world = _wall_world()
     nav = LocalNavigator(2, Forward(), CFG, "giant", goal_tolerance=0.05, stale_timeout_s=0.5,
-                         shield=lp.collision_shield(SP.robot.radius),
-                         recovery=lp.deadlock_recovery(2, seed=0) if recovery else None,
                          use_neighbours=False)
+    layer = SafetyLayer.from_params(local_nav_params(), 2, radius=SP.robot.radius,
+                                    w_max=CFG.w_max, lidar=CFG.lidar, seed=0)
+    assert layer is not None
+    if not recovery:
+        layer = SafetyLayer(2, layer.shield, layer.angles, layer.range_max, layer.w_max)
     a0, inc, _ = beam_layout(SP.lidar)
     lowest = np.zeros(2)
     while world.time < seconds:
@@ -211,20 +215,20 @@ def _run(recovery: bool, seconds: float = 20.0) -> tuple[World, LocalNavigator, 
             nav.set_plan(i, np.array([obs.poses[i, :2], world.goals[i]]))
         cmds, status = nav.step([0, 1], world.time)
         assert status == [Status.OK, Status.OK]
-        world.step(cmds)
+        world.step(layer.apply([0, 1], cmds, nav.safety_inputs([0, 1]), world.time))
         if world.time > 3.0:
             lowest = np.minimum(lowest, world.poses[:, 1])
-    return world, nav, lowest
+    return world, layer, lowest
 
 
 def test_in_the_simulator_only_the_recovery_gets_robots_off_a_wall():
     """A policy that keeps pushing into a wall: with the shield alone both robots stand at the
     wall (within 0.3 m of it) from 3 s to 20 s; with the recovery each drives at least
     0.4 m away from it at some point, and neither ever touches it."""
-    world, nav, lowest = _run(recovery=False)
+    world, _, lowest = _run(recovery=False)
     assert (world.status == ACTIVE).all()
     assert (lowest > -0.3).all()
-    world, nav, lowest = _run(recovery=True)
+    world, layer, lowest = _run(recovery=True)
     assert (world.status == ACTIVE).all()                    # no contact
-    assert nav.recovery is not None and (nav.recovery.started >= 1).all()
+    assert layer.recovery is not None and (layer.recovery.started >= 1).all()
     assert (lowest < -0.4).all()

@@ -1,5 +1,5 @@
 """The LiDAR collision shield: exact speed limits against a wall's geometry, and its use in
-the navigator (the node's and the evaluation's core)."""
+the safety layer after the navigator (as the node applies it)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from giant_common.robot import shared_params
 from giant_local_nav.controller import LocalNavigator, Status
 from giant_local_nav.observation import ObservationConfig
 from giant_local_nav.params import local_nav_params
+from giant_local_nav.safety import SafetyLayer
 from giant_local_nav.shield import CollisionShield
 
 CFG = ObservationConfig.default()
@@ -108,9 +109,8 @@ class FullSpeed:
         return np.tile([1.0, 0.0], (len(obs["scans"]), 1))
 
 
-def _nav(shield: CollisionShield | None, wall: float) -> LocalNavigator:
-    nav = LocalNavigator(1, FullSpeed(), CFG, "giant", goal_tolerance=0.05, stale_timeout_s=0.5,
-                         shield=shield)
+def _nav(wall: float) -> LocalNavigator:
+    nav = LocalNavigator(1, FullSpeed(), CFG, "giant", goal_tolerance=0.05, stale_timeout_s=0.5)
     nav.set_scan(0, wall_ahead(wall), -math.pi, 2 * math.pi / CFG.beams, 0.0, CFG.range_max,
                  0.0)
     nav.set_odom(0, (0.0, 0.0, 0.0), (0.0, 0.0), 0.0)
@@ -120,22 +120,34 @@ def _nav(shield: CollisionShield | None, wall: float) -> LocalNavigator:
     return nav
 
 
-def test_navigator_applies_the_configured_shield():
-    shield = local_nav_params().collision_shield(R)
-    assert shield is not None                    # on by default (local_nav.yaml safety.shield)
-    free = _nav(shield, 3.0)
-    cmds, status = free.step([0], 0.05)
+def _safe_step(nav: LocalNavigator, layer: SafetyLayer, now: float) -> tuple[np.ndarray, list]:
+    """One control cycle as the node runs it: the navigator, then the safety layer."""
+    cmds, status = nav.step([0], now)
+    return layer.apply([0], cmds, nav.safety_inputs([0]), now,
+                       halted=np.array([s is not Status.OK for s in status])), status
+
+
+def test_the_configured_layer_after_the_navigator_applies_its_shield():
+    def layer() -> SafetyLayer:
+        out = SafetyLayer.from_params(local_nav_params(), 1, radius=R, w_max=CFG.w_max,
+                                      lidar=CFG.lidar)
+        assert out is not None                   # on by default (local_nav.yaml safety.enabled)
+        return out
+
+    free, free_layer = _nav(3.0), layer()
+    cmds, status = _safe_step(free, free_layer, 0.05)
     assert status == [Status.OK] and cmds[0, 0] == pytest.approx(CFG.v_max)
-    assert free.shielded.tolist() == [0]
-    near = _nav(shield, 0.35)
-    cmds, status = near.step([0], 0.05)
+    assert free_layer.shielded.tolist() == [0]
+    near, near_layer = _nav(0.35), layer()
+    cmds, status = _safe_step(near, near_layer, 0.05)
+    shield = near_layer.shield
     best = max(s for s in shield.speed_scales
                if 0.35 - s * CFG.v_max * shield.horizon_s >= R + shield.margin)
     assert 0.0 < best < 1.0
     assert status == [Status.OK] and cmds[0, 0] == pytest.approx(best * CFG.v_max)
-    assert near.shielded.tolist() == [1]
-    off = _nav(None, 0.35)
-    assert off.step([0], 0.05)[0][0, 0] == pytest.approx(CFG.v_max)
+    assert near_layer.shielded.tolist() == [1]
+    alone = _nav(0.35)                           # the navigator alone does not limit
+    assert alone.step([0], 0.05)[0][0, 0] == pytest.approx(CFG.v_max)
 
 
 def test_near_return_shortcut_equals_checking_every_return():
@@ -163,10 +175,11 @@ def test_near_return_shortcut_equals_checking_every_return():
             assert got[i, 0] == pytest.approx(best * cmds[i, 0], abs=1e-12), i
 
 
-def test_navigator_shield_skip_matches_limiting_every_robot():
-    """The navigator limits only robots with something within reach (``candidates``); with
-    the previous scan on, including scan stamps out of order (negative interval), its
-    commands equal the shield's on every robot with the same previous scans and motions."""
+def test_layer_shield_skip_matches_limiting_every_robot():
+    """The safety layer limits only robots with something within reach (``candidates``);
+    fed by the navigator with the previous scan on, including scan stamps out of order
+    (negative interval), its commands equal the shield's on every robot with the same
+    previous scans and motions."""
     from giant_local_nav.shield import unicycle_motion
 
     shield = CollisionShield(radius=R, margin=0.03, horizon_s=0.2, previous_scan=True,
@@ -174,7 +187,8 @@ def test_navigator_shield_skip_matches_limiting_every_robot():
     rng = np.random.default_rng(7)
     n = 24
     nav = LocalNavigator(n, FullSpeed(), CFG, "giant", goal_tolerance=0.05,
-                         stale_timeout_s=5.0, shield=shield)
+                         stale_timeout_s=5.0)
+    layer = SafetyLayer(n, shield, ANGLES, CFG.range_max, CFG.w_max)
     old_d, new_d = rng.uniform(0.25, 1.2, n), rng.uniform(0.25, 1.2, n)
     stamps = rng.choice([0.1, -0.1, 0.0], n)                    # dt of the second scan
     vel = np.column_stack([rng.uniform(0, 1, n), rng.uniform(-1, 1, n)])
@@ -191,6 +205,7 @@ def test_navigator_shield_skip_matches_limiting_every_robot():
                      CFG.range_max, 1.0 + stamps[i])
     cmds, status = nav.step(list(range(n)), 1.0)
     assert set(status) == {Status.OK}
+    cmds = layer.apply(range(n), cmds, nav.safety_inputs(range(n)), 1.0)
     motion = unicycle_motion(vel[:, 0], vel[:, 1], stamps)
     want, slowed = shield.limit(np.tile([CFG.v_max, 0.0], (n, 1)),
                                 np.stack([wall_ahead(d) for d in new_d]), ANGLES,

@@ -1,48 +1,119 @@
-"""ROS 2 launch file: the GIANT stack as giant_bringup starts it, for a full ROS 2 install.
+"""ROS 2 launch file: the GIANT stack as giant_bringup starts it, for ``ros2 launch``.
 
     ros2 launch launch/giant.launch.py                        # config/bringup.yaml
-    ros2 launch launch/giant.launch.py scenario:=doorway_eval agents:=5 clock:=realtime
+    ros2 launch launch/giant.launch.py agents:=3 scenario:=doorway_eval clock:=realtime
+    ros2 launch giant_bringup giant.launch.py agents:=3       # from an installed workspace
+    ros2 launch launch/giant.launch.py param:="sim.exit_when_done=true sim.real_time_factor=2.0"
 
-A thin mirror of the runner: it reads the same config/bringup.yaml (or ``config:=FILE``)
-through ``giant_bringup.stack.config`` and starts the same processes with the same
-parameters (``giant_bringup.stack.layout.child_specs``). What only the runner does --
-waiting for readiness before the first step, scoring, pictures, stopping at the end, respawn
--- is not here: the simulator starts unpaused and holds once the episode is over. It needs
-``launch`` and ``launch_ros``, which the PyPI wheels of this project do not have; use
-``giant_bringup`` there.
+A thin mirror of the runner: the launch arguments are giant_bringup's options (``config``,
+``scenario``, ``agents``, ``seed``, ``clock``, ``grouping``, ``neighbours``, ``model``,
+``max_time`` for ``--max-time``, ``param`` for the ``--param NODE.NAME=VALUE`` items,
+space-separated) plus ``variant``; they go through ``giant_bringup.stack.config`` and
+``giant_bringup.stack.layout.child_specs``, so the processes, namespaces, grouping and
+parameters are the runner's. Each node gets the runner's parameter file
+(``layout.params_document``: strings quoted), not a dict: launch_ros writes a dict as unquoted
+YAML, and rcl then types a string such as ``no_return: inf`` as a double.
+
+Every node is required: when one exits, for whatever reason, the launch stops the others
+and ends (as the runner ends an episode whose child died). What only the runner does --
+waiting for readiness before the first step, scoring, pictures, several episodes, respawn,
+recording -- is not here: the simulator starts unpaused, logs each robot's arrival and holds
+once the episode is over (``param:=sim.exit_when_done=true`` ends the launch instead).
 """
 
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, SetEnvironmentVariable
+from __future__ import annotations
+
+import shlex
+import shutil
+import tempfile
+from pathlib import Path
+
+import yaml
+from launch.actions import (
+    DeclareLaunchArgument,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+    SetEnvironmentVariable,
+    Shutdown,
+)
+from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
 
-OVERRIDES = {"scenario": str, "agents": int, "seed": int, "clock": str, "grouping": str,
-             "model": str, "neighbours": str, "variant": str}
+# launch argument -> bringup config key (giant_bringup's option of the same name)
+ARGUMENTS = {"scenario": "scenario", "agents": "agents", "seed": "seed", "clock": "clock",
+             "grouping": "grouping", "neighbours": "neighbours", "model": "model",
+             "max_time": "max_time_s", "variant": "variant"}
+HELP = {"config": "bringup YAML (default config/bringup.yaml)",
+        "max_time": "episode time limit in sim seconds (giant_bringup --max-time)",
+        "variant": "policy variant (bringup.yaml's 'variant')",
+        "param": "extra ROS parameters, space-separated NODE.NAME=VALUE items "
+                 "(giant_bringup --param), e.g. 'sim.real_time_factor=2.0'"}
+
+
+def _config(context):
+    """The bringup config of this launch's arguments (values read as YAML, as --param's)."""
+    from giant_bringup.stack.cli import param_overrides
+    from giant_bringup.stack.config import load_config
+
+    def arg(name: str) -> str:
+        return LaunchConfiguration(name).perform(context).strip()
+
+    overrides = {key: yaml.safe_load(arg(name)) for name, key in ARGUMENTS.items() if arg(name)}
+    overrides.update(param_overrides(shlex.split(arg("param"))))
+    return load_config(arg("config") or None, overrides)
+
+
+def _required(node: Node, name: str) -> RegisterEventHandler:
+    """When ``node`` exits, the launch ends (the runner's rule: no episode without it)."""
+    def on_exit(event, context):
+        if context.is_shutdown:
+            return None
+        why = "exited normally" if event.returncode == 0 else f"died (exit code {event.returncode})"
+        return [LogInfo(msg=f"{name} {why}: stopping the launch"),
+                Shutdown(reason=f"required node {name} {why}")]
+    return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
 
 
 def _nodes(context):
-    from giant_bringup.stack.config import load_config
-    from giant_bringup.stack.layout import child_specs
-    from giant_sim.scenarios import load_scenario
+    from giant_bringup.stack.layout import child_specs, params_document
+    from giant_local_nav.models import ModelError, resolve_model
+    from giant_sim.scenarios import ScenarioError, load_scenario
 
-    given = {k: LaunchConfiguration(k).perform(context) for k in OVERRIDES}
-    overrides = {k: OVERRIDES[k](v) for k, v in given.items() if v != ""}
-    cfg = load_config(LaunchConfiguration("config").perform(context) or None, overrides)
-    n = load_scenario(cfg.scenario, agents=cfg.agents or None, seed=cfg.seed).n
-    return [Node(package=s.kind.package, executable=s.kind.executable, name=s.kind.node_name,
-                 namespace=s.namespace or "", parameters=[s.parameters], output="screen")
-            for s in child_specs(cfg, n, cfg.seed, paused=False)]
+    from giant_common.config import ConfigError, config_dir
+
+    try:
+        cfg = _config(context)
+        n = load_scenario(cfg.scenario, agents=cfg.agents or None, seed=cfg.seed).n
+        if cfg.model:
+            resolve_model(cfg.model, cfg.variant)
+        specs = child_specs(cfg, n, cfg.seed, paused=False)
+        config = str(config_dir())
+    except (ConfigError, ScenarioError, ModelError, yaml.YAMLError) as e:
+        raise RuntimeError(f"giant.launch.py: {e}") from e
+    params_dir = Path(tempfile.mkdtemp(prefix="giant_launch_"))
+    actions = [RegisterEventHandler(OnShutdown(
+        on_shutdown=lambda event, ctx: shutil.rmtree(params_dir, ignore_errors=True)))]
+    for s in specs:
+        params = params_dir / f"{s.kind.node_name}{'_' + s.namespace if s.namespace else ''}.yaml"
+        params.write_text(params_document(s))
+        node = Node(package=s.kind.package, executable=s.kind.executable, name=s.kind.node_name,
+                    namespace=s.namespace or "", parameters=[str(params)], output="screen",
+                    additional_env={"GIANT_CONFIG_DIR": config, "PYTHONUNBUFFERED": "1"})
+        actions += [node, _required(node, s.name)]
+    return actions
 
 
 def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([
         # One host: keep DDS on loopback (widen it for a real fleet, see README).
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST"),
-        DeclareLaunchArgument("config", default_value="",
-                              description="bringup YAML (default config/bringup.yaml)"),
-        *[DeclareLaunchArgument(k, default_value="", description=f"override of '{k}'")
-          for k in OVERRIDES],
+        DeclareLaunchArgument("config", default_value="", description=HELP["config"]),
+        *[DeclareLaunchArgument(name, default_value="",
+                                description=HELP.get(name, f"giant_bringup --{name}"))
+          for name in (*ARGUMENTS, "param")],
         OpaqueFunction(function=_nodes),
     ])

@@ -41,7 +41,7 @@ from giant_local_nav.observation import (
     ObservationConfig,
     input_names,
 )
-from giant_local_nav.params import check_variant
+from giant_local_nav.variants import check_variant
 from torch import nn
 
 _NEG = -1e9  # "minus infinity" for masked logits; exp() of it is exactly 0 in float32

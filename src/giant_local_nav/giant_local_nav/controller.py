@@ -1,11 +1,13 @@
-"""The local navigation controller of many robots: inputs in, safe velocity commands out.
+"""The local navigation controller of many robots: inputs in, velocity commands out.
 
 This is the node's whole behaviour without ROS (``node.py`` only converts messages), so the
 benchmark and the tests exercise exactly what runs on a robot. Every robot keeps its latest
 inputs; ``step`` builds one batched observation for the robots that are ready, runs the
 policy once and returns one command per robot. Where acting would mean guessing -- no goal
 or plan yet, an empty plan ("no valid plan"), inputs older than ``stale_timeout_s``, a NaN
-policy output -- the command is zero and the reason is reported and counted.
+policy output -- the command is zero and the reason is reported and counted. The safety
+layer (``safety.SafetyLayer``: collision shield, deadlock recovery) is not part of it: it
+sits after any method's commands (``safety_inputs`` feeds it this navigator's scans).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import enum
 import math
 from collections import Counter
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,9 +34,14 @@ from giant_local_nav.observation import (
     runtime_pad,
 )
 from giant_local_nav.padded import PaddedRows
-from giant_local_nav.recovery import DeadlockRecovery
-from giant_local_nav.shield import CollisionShield, unicycle_motion
+from giant_local_nav.safety import SafetyInputs
 from giant_local_nav.validation import check_beam_count, check_nan_fraction
+from giant_local_nav.variants import TRACKER
+
+if TYPE_CHECKING:
+    from giant_common.robot import RobotParams
+
+    from giant_local_nav.params import LocalNavParams
 
 Policy = Callable[[dict[str, np.ndarray]], np.ndarray]
 
@@ -78,9 +86,7 @@ class LocalNavigator:
                  goal_tolerance: float, stale_timeout_s: float, use_neighbours: bool = True,
                  goal_hysteresis: float = 0.0, plan_goal_tolerance: float = math.inf,
                  max_nan_fraction: float = 1.0, max_plan_distance: float = math.inf,
-                 v_max: float | None = None, w_max: float | None = None,
-                 shield: CollisionShield | None = None,
-                 recovery: DeadlockRecovery | None = None) -> None:
+                 v_max: float | None = None, w_max: float | None = None) -> None:
         self.n, self.policy, self.cfg, self.variant = n, policy, cfg, variant
         self.names = input_names(variant)
         self.goal_tolerance = float(goal_tolerance)
@@ -112,12 +118,27 @@ class LocalNavigator:
         self._neighbour_rows = PaddedRows(n, 4)           # both, padded for observe()
         self._raw: dict[int, tuple[np.ndarray, tuple]] = {}   # scans not yet resampled
         self.counts: Counter[Status] = Counter()
-        self.shield = shield                  # None: the policy's commands go out unlimited
-        self.shielded = np.zeros(n, dtype=np.int64)   # commands the shield slowed, per robot
-        if recovery is not None and (shield is None or recovery.n != n):
-            raise ValueError("deadlock recovery needs the collision shield (it acts on what "
-                             f"the shield stops) and one slot per robot ({n})")
-        self.recovery = recovery              # None: a blocked robot waits for the policy
+
+    @classmethod
+    def from_params(cls, params: LocalNavParams, n_robots: int, policy: Policy,
+                    cfg: ObservationConfig, variant: str | None = None, *, robot: RobotParams,
+                    goal_tolerance: float) -> LocalNavigator:
+        """The navigator ``local_nav.yaml`` (``params``) configures, for ``n_robots`` robots
+        with ``robot``'s limits; ``variant`` defaults to the parameters' own.
+
+        The node and the in-process evaluation both build it here, so the evaluation
+        measures, by construction, the gating the node applies. ``goal_tolerance`` is the
+        episode's (true-centre) tolerance; robots stop at ``params.stop_distance`` of it.
+        """
+        return cls(n_robots, policy, cfg, params.variant if variant is None else variant,
+                   goal_tolerance=params.stop_distance(goal_tolerance),
+                   stale_timeout_s=params.stale_timeout_s,
+                   use_neighbours=params.neighbour_source == TRACKER,
+                   goal_hysteresis=params.goal_hysteresis_m,
+                   plan_goal_tolerance=params.plan_goal_tolerance_m,
+                   max_nan_fraction=params.max_nan_fraction,
+                   max_plan_distance=params.max_plan_distance_m,
+                   v_max=robot.v_max, w_max=robot.w_max)
 
     # ---------------------------------------------------------------- inputs
     def set_scan(self, i: int, ranges: np.ndarray, angle_min: float, angle_increment: float,
@@ -316,63 +337,22 @@ class LocalNavigator:
                 good = np.isfinite(actions).all(axis=1)
                 cmd = np.clip(action_to_command(actions, self.cfg), self._lo, self._hi)
                 cmds[ready] = np.where(good[:, None], cmd, 0.0)
-                if self.shield is not None:
-                    cmds[ready] = self._safeguard(np.asarray([robots[j] for j in ready],
-                                                             dtype=np.int64), cmds[ready], now)
                 for row in np.flatnonzero(~good):
                     status[ready[row]] = Status.BAD_OUTPUT
                     cmds[ready[row]] = 0.0
-        if self.recovery is not None and any(s is not Status.OK for s in status):
-            # a robot that had to stop starts afresh
-            halted = [r for r, s in zip(robots, status, strict=True) if s is not Status.OK]
-            self.recovery.reset(np.asarray(halted, dtype=np.int64))
         self.counts.update(status)
         return cmds, status
 
-    def _safeguard(self, rows: np.ndarray, cmds: np.ndarray, now: float) -> np.ndarray:
-        """The shield's limit on the policy's commands of ``rows``, then the deadlock
-        recovery's commands (shielded too) for the robots it has taken over."""
-        assert self.shield is not None
-        # after observe(): frames[:, -1] is each robot's scan of this step
-        scans, angles = self.history.frames[rows, -1], self.resampler.model_angles()
-        prev_scans = dt = None
-        if self.shield.previous_scan and self.history.frames.shape[1] > 1:
-            # the previous frame moved by odometry's twist over the scan interval (unknown
-            # interval -> no motion: at start-up the history repeats the first scan)
-            dt = self.scan_time[rows] - self.prev_scan_time[rows]
-            dt[~np.isfinite(dt)] = 0.0
-            prev_scans = self.history.frames[rows, -2]
-        # only robots with something within reach (a chord is no longer than its arc |v| dt)
-        lag = None if dt is None else np.abs(self.velocities[rows, 0] * dt)   # dt may be < 0
-        near = self.shield.candidates(cmds, scans, prev_scans, lag)
-        out = cmds.copy()
-        motion = np.zeros((len(rows), 3))
-        moved = np.zeros(len(rows), dtype=bool)       # motion computed (once per robot)
-
-        def previous_of(sel: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-            """The previous scans of ``sel`` and their motions since (None: not checked)."""
-            if prev_scans is None:
-                return None
-            todo = sel & ~moved
-            if todo.any():
-                vel = self.velocities[rows[todo]]
-                motion[todo] = unicycle_motion(vel[:, 0], vel[:, 1], dt[todo])
-                moved[todo] = True
-            return prev_scans[sel], motion[sel]
-
-        if near.any():
-            out[near], slowed = self.shield.limit(cmds[near], scans[near], angles,
-                                                  self.cfg.range_max, previous_of(near))
-            np.add.at(self.shielded, rows[near][slowed], 1)
-        if self.recovery is None:
-            return out
-        out = self.recovery.update(rows, now, cmds[:, 0], out, self.poses[rows], scans,
-                                   angles, self.cfg.range_max, self.w_max)
-        act = self.recovery.active(rows)
-        if act.any():
-            out[act], _ = self.shield.limit(out[act], scans[act], angles, self.cfg.range_max,
-                                            previous_of(act))
-        return out
+    def safety_inputs(self, robots: Sequence[int]) -> SafetyInputs:
+        """What the safety layer needs of ``robots`` after a ``step``: each one's latest and
+        previous scan from the history (the model's beam layout, ``resampler.model_angles``),
+        the interval between their stamps and the odometry."""
+        self._push_scans()
+        rows = np.asarray(robots, dtype=np.int64)
+        frames = self.history.frames
+        previous = frames[rows, -2] if frames.shape[1] > 1 else None
+        return SafetyInputs(frames[rows, -1], self.poses[rows], self.velocities[rows],
+                            previous, self.scan_time[rows] - self.prev_scan_time[rows])
 
     @property
     def errors(self) -> int:

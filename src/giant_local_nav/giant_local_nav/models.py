@@ -13,12 +13,9 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from giant_local_nav.params import check_variant
+from giant_local_nav.variants import VARIANTS, variant
 
 PACKAGE = "giant_local_nav"
-
-MODEL_FILES = {"giant": "giant.onnx", "no_gp": "giant_no_gp.onnx", "no_gnn": "giant_no_gnn.onnx"}
-"""Shipped file of each variant (produced by ``giant_train``, see the models' model cards)."""
 
 
 class ModelError(RuntimeError):
@@ -63,11 +60,14 @@ def resolve_file(model: str | os.PathLike | None, name: str, what: str) -> Path:
     return path
 
 
-def shipped_model(variant: str) -> Path:
-    """The shipped model file of ``variant``; ModelError naming the searched paths if absent."""
-    return shipped_file(MODEL_FILES[check_variant(variant)], f"variant {variant!r}")
+def shipped_model(key: str) -> Path:
+    """The shipped model file of variant ``key`` (``variants.TABLE``, produced by
+    ``giant_train``, see the models' model cards); ModelError naming the searched paths if
+    absent."""
+    return shipped_file(variant(key, VARIANTS).model_file, f"variant {key!r}")
 
 
-def resolve_model(model: str | os.PathLike | None, variant: str) -> Path:
-    """The ``model`` parameter as a path: itself when given, else the variant's shipped file."""
-    return resolve_file(model, MODEL_FILES[check_variant(variant)], f"variant {variant!r}")
+def resolve_model(model: str | os.PathLike | None, key: str) -> Path:
+    """The ``model`` parameter as a path: itself when given, else variant ``key``'s shipped
+    file."""
+    return resolve_file(model, variant(key, VARIANTS).model_file, f"variant {key!r}")

@@ -4,7 +4,8 @@ Per robot ``<ns>`` it subscribes ``scan`` (sensor-data QoS), ``odom``, ``plan`` 
 ``goal_pose`` (transient_local), ``tracked_clusters`` and publishes ``cmd_vel`` once per scan.
 Scans arriving within ``batch_window_s`` of each other (the simulator publishes all robots'
 scans together) are answered by one policy call; when every robot has a pending scan the
-batch runs at once. All behaviour lives in ``controller.LocalNavigator``; this adapter only
+batch runs at once. All behaviour lives in ``controller.LocalNavigator`` and, when
+``safety.enabled``, the safety layer after it (``safety.SafetyLayer``); this adapter only
 converts messages and never lets a malformed one escape a callback: it logs a throttled
 warning naming the field and stops that robot.
 
@@ -18,13 +19,17 @@ import contextlib
 import math
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist
 from giant_common.executor import spin
+from giant_common.lidar_beams import beam_layout
+from giant_common.lidar_mount import scan_about_centre
 from giant_common.robot import shared_params
+from giant_common.ros_localisation import localisation_setup
 from giant_common.throttle import Throttle
 from giant_planner.params import node_defaults as planner_defaults
 from nav_msgs.msg import Odometry, Path
@@ -44,7 +49,7 @@ from giant_local_nav.models import ModelError, resolve_model
 from giant_local_nav.observation import ObservationConfig
 from giant_local_nav.onnx_policy import OnnxPolicy, expected_signature
 from giant_local_nav.params import NODE_NAME, from_block, local_nav_params
-from giant_local_nav.recovery import Phase
+from giant_local_nav.safety import SafetyLayer
 from giant_local_nav.validation import check_frame, check_quaternion
 
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -109,11 +114,11 @@ class LocalNavNode(Node):
             "max_nan_fraction": lp.max_nan_fraction, "warn_throttle_s": lp.warn_throttle_s,
             "sync_inputs": lp.sync_inputs, "sync_timeout_s": lp.sync_timeout_s,
             "diagnostics_period_s": lp.diagnostics_period_s,
-            "safety.shield": lp.shield, "safety.shield_margin_m": lp.shield_margin_m,
+            "safety.enabled": lp.safety, "safety.shield_margin_m": lp.shield_margin_m,
             "safety.shield_horizon_s": lp.shield_horizon_s,
             "safety.shield_previous_scan": lp.shield_previous_scan,
             "safety.shield_edge_extension_m": lp.shield_edge_extension_m,
-            "recovery.enabled": lp.recovery, "recovery.patience_s": list(lp.patience_s),
+            "recovery.patience_s": list(lp.patience_s),
             "recovery.retreat_speed": lp.retreat_speed, "recovery.retreat_s": lp.retreat_s,
             "recovery.wait_s": list(lp.wait_s), "recovery.progress_s": lp.progress_s,
             "recovery.progress_radius_m": lp.progress_radius_m, "recovery.seed": lp.seed,
@@ -152,18 +157,22 @@ class LocalNavNode(Node):
             namespaces = [f"robot_{i}" for i in range(lp.num_robots)]
         self.namespaces = [ns.strip("/") for ns in namespaces] or [""]
         n = len(self.namespaces)
-        self.nav = LocalNavigator(
-            n, self.policy, cfg, lp.variant,
-            goal_tolerance=lp.stop_distance(p["episode.goal_tolerance"]),
-            stale_timeout_s=lp.stale_timeout_s, goal_hysteresis=lp.goal_hysteresis_m,
-            plan_goal_tolerance=lp.plan_goal_tolerance_m, max_nan_fraction=lp.max_nan_fraction,
-            max_plan_distance=lp.max_plan_distance_m,
-            use_neighbours=lp.neighbour_source == "tracked_clusters",
-            shield=lp.collision_shield(p["robot.radius"]),
-            recovery=lp.deadlock_recovery(n, names=[self._name(i).strip("/")
-                                                    for i in range(n)]))
+        self.nav = LocalNavigator.from_params(   # as the evaluation builds it (giant_policy)
+            lp, n, self.policy, cfg, robot=replace(
+                sp.robot, radius=p["robot.radius"], v_max=cfg.v_max, w_max=cfg.w_max),
+            goal_tolerance=p["episode.goal_tolerance"])
+        # after the policy, on the navigator's resampled scans (the model's beam layout)
+        self.safety = SafetyLayer.from_params(
+            lp, n, radius=p["robot.radius"], w_max=cfg.w_max, lidar=cfg.lidar,
+            names=[self._name(i).strip("/") for i in range(n)])
         self.frame_id = str(p["frame_id"])      # goals and plans must be in it (the planner's)
         self.odom_frames = [""] * n             # tracked_clusters must be in the odometry's
+        # map pose from odometry and localisation.pose_topic; scans of an off-centre LiDAR
+        # re-binned about the centre into the model's beam layout (giant_common.lidar_mount)
+        self.localisation = localisation_setup(self)
+        self.locs: list = [None] * n
+        a0, inc, _ = beam_layout(cfg.lidar)
+        self.scan_layout = (a0, inc, cfg.beams)
         self.throttle = Throttle(lp.warn_throttle_s)
         self.window = lp.batch_window_s
         self.stale_timeout = lp.stale_timeout_s
@@ -185,7 +194,8 @@ class LocalNavNode(Node):
         self.get_logger().info(
             f"serving {n} robot(s) {[self._name(i) for i in range(n)]} with {lp.variant} "
             f"model {path} "
-            f"(neighbours: {lp.neighbour_source})")
+            f"(neighbours: {lp.neighbour_source}, safety layer: "
+            f"{'on' if self.safety else 'off'})")
 
     # ---------------------------------------------------------------- helpers
     def _connect(self, i: int, ns: str):
@@ -197,6 +207,7 @@ class LocalNavNode(Node):
             self.subs[i][name] = self.create_subscription(
                 msg_type, topic(name), lambda m: self._guard(handler, i, m, name), qos)
 
+        self.locs[i] = self.localisation.robot(self, topic, self._name(i), self._warn)
         sub(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
         sub(Odometry, "odom", self._on_odom, 10)
         sub(Path, "plan", self._on_plan, _LATCHED)
@@ -247,9 +258,11 @@ class LocalNavNode(Node):
         t = self._stamp(msg.header.stamp)
         if self.sync is not None and not self.sync.is_new(i, t):
             return          # lockstep re-send of a scan already answered or held
-        self.nav.set_scan(i, np.asarray(msg.ranges, dtype=np.float32), msg.angle_min,
-                          msg.angle_increment, msg.range_min, msg.range_max,
-                          t, angle_max=msg.angle_max)
+        ranges, a0, inc = scan_about_centre(
+            self.localisation.mount, np.asarray(msg.ranges, dtype=np.float32), msg.angle_min,
+            msg.angle_increment, msg.range_min, msg.range_max, self.scan_layout)
+        self.nav.set_scan(i, ranges, a0, inc, msg.range_min, msg.range_max, t,
+                          angle_max=a0 + inc * (len(ranges) - 1))
         if self.sync is not None:
             self.sync.hold(i, t, time.monotonic())   # answered by _after_input
             return
@@ -263,10 +276,11 @@ class LocalNavNode(Node):
         pose = msg.pose.pose
         q = pose.orientation
         check_quaternion("pose.pose.orientation", q.x, q.y, q.z, q.w)
-        self.nav.set_odom(i, (pose.position.x, pose.position.y, yaw_of(pose.orientation)),
-                          (msg.twist.twist.linear.x, msg.twist.twist.angular.z),
-                          self._stamp(msg.header.stamp))
-        self.odom_frames[i] = msg.header.frame_id
+        t = self._stamp(msg.header.stamp)
+        xy_yaw = self.locs[i].map_pose(t, (pose.position.x, pose.position.y,
+                                            yaw_of(pose.orientation)))
+        self.nav.set_odom(i, xy_yaw, (msg.twist.twist.linear.x, msg.twist.twist.angular.z), t)
+        self.odom_frames[i] = self.locs[i].frame or msg.header.frame_id
 
     def _on_plan(self, i: int, msg: Path) -> None:
         check_frame("header.frame_id", msg.header.frame_id, self.frame_id)
@@ -330,7 +344,11 @@ class LocalNavNode(Node):
         self.pending.clear()
         if self.sync is not None:
             self.sync.answer(robots)
-        cmds, status = self.nav.step(robots, self._now())
+        now = self._now()
+        cmds, status = self.nav.step(robots, now)
+        if self.safety is not None:
+            cmds = self.safety.apply(robots, cmds, self.nav.safety_inputs(robots), now,
+                                     halted=np.array([s is not Status.OK for s in status]))
         for i, (v, w), s in zip(robots, cmds, status, strict=True):
             self._publish(i, float(v), float(w))
             self._report(i, s)
@@ -376,10 +394,9 @@ class LocalNavNode(Node):
                 scan_publishers=self.subs[i]["scan"].get_publisher_count(),
                 clusters_publishers=None if clusters is None else clusters.get_publisher_count(),
                 cmd_vel_subscribers=self.pubs[i].get_subscription_count(),
-                shield_slowed=int(nav.shielded[i]),
-                recoveries=0 if nav.recovery is None else int(nav.recovery.started[i]),
-                recovering=("" if nav.recovery is None else
-                            Phase(int(nav.recovery.phase[i])).name.lower())))
+                shield_slowed=0 if self.safety is None else int(self.safety.shielded[i]),
+                recoveries=0 if self.safety is None else self.safety.recoveries(i),
+                recovering="" if self.safety is None else self.safety.phase(i)))
         self.diag_pub.publish(diagnostics.to_msg(out, self.get_clock().now().to_msg()))
 
     def stop_all(self) -> None:

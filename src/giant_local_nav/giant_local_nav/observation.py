@@ -38,15 +38,17 @@ distance it was not trained on.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from giant_common.lidar_beams import beam_layout
 from giant_common.robot import LidarParams, shared_params
 
 from giant_common.config import ConfigError
-from giant_local_nav.params import VARIANTS, check_variant, local_nav_params
+from giant_local_nav.params import local_nav_params
+from giant_local_nav.variants import BY_KEY, check_variant
 
 LAYOUT_VERSION = 1
 """Version of the observation layout above; stored in every exported model."""
@@ -58,16 +60,13 @@ NODE_FEATURES = 5
 
 OUTPUT_NAME = "action"
 
-_ALL_INPUTS = ("scans", "goal", "velocity", "path", "nodes", "mask")
-_DROPPED = {"giant": (), "no_gp": ("path",), "no_gnn": ("nodes", "mask")}
-
 METADATA_PREFIX = "giant."
 
 
 def input_names(variant: str) -> tuple[str, ...]:
-    """The model inputs of ``variant``, in the order the network takes them."""
-    check_variant(variant)
-    return tuple(n for n in _ALL_INPUTS if n not in _DROPPED[variant])
+    """The model inputs of the GIANT ``variant``, in the order the network takes them (the
+    variant table's)."""
+    return BY_KEY[check_variant(variant)].inputs
 
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray:
@@ -131,6 +130,10 @@ class ObservationConfig:
 
     def input_shapes(self, variant: str) -> dict[str, tuple[int | str, ...]]:
         """Input name -> shape; ``"batch"`` and ``"neighbours"`` are the free dimensions."""
+        return self.shapes_of(input_names(variant))
+
+    def shapes_of(self, names: Iterable[str]) -> dict[str, tuple[int | str, ...]]:
+        """The shapes of the inputs ``names``, in their order, in this layout."""
         shapes: dict[str, tuple[int | str, ...]] = {
             "scans": ("batch", self.frames, self.beams),
             "goal": ("batch", GOAL_FEATURES),
@@ -139,7 +142,7 @@ class ObservationConfig:
             "nodes": ("batch", "neighbours", NODE_FEATURES),
             "mask": ("batch", "neighbours"),
         }
-        return {n: shapes[n] for n in input_names(variant)}
+        return {n: shapes[n] for n in names}
 
     def metadata(self, variant: str) -> dict[str, str]:
         """What a model must agree on with its user; stored in the ONNX ``metadata_props``."""
@@ -499,6 +502,51 @@ class PathProgress:
         return t
 
 
+class PaddedPaths(NamedTuple):
+    """N paths of different lengths as one array, for one batched ``running_target`` call."""
+
+    points: np.ndarray     # (N, P, 2), each path padded with its last point
+    lengths: np.ndarray    # (N,) valid points, at least 1 (an empty path reads as one point)
+    has: np.ndarray        # (N,) bool: the path is not empty
+
+
+def padded_paths(paths: Sequence[np.ndarray]) -> PaddedPaths:
+    """``paths`` (N arrays (K_i, 2), K_i may be 0) padded for ``running_targets``; a caller
+    that keeps its paths over many steps pads them once per change."""
+    lengths = np.array([len(p) for p in paths], dtype=np.int64)
+    out = np.zeros((len(paths), max(1, int(lengths.max(initial=0))), 2))
+    for i, p in enumerate(paths):
+        if len(p):
+            out[i, :len(p)] = p
+            out[i, len(p):] = p[-1]
+    return PaddedPaths(out, np.maximum(lengths, 1), lengths > 0)
+
+
+def running_targets(paths: Sequence[np.ndarray] | PaddedPaths, poses: np.ndarray,
+                    horizon: int, progress: PathProgress | None = None) -> np.ndarray:
+    """(N, 2) running target (``running_target``'s point) of every robot on its path; NaN
+    for an empty path (no path, no target: the robot must stop).
+
+    ``paths``: N arrays (K_i, 2) or their ``padded_paths``; ``poses`` (N, 3) or positions
+    (N, 2). With ``progress`` the search starts from (and advances) each robot's progress,
+    as ``LocalNavigator`` does.
+    """
+    padded = paths if isinstance(paths, PaddedPaths) else padded_paths(paths)
+    points, lengths, has = padded
+    poses = np.asarray(poses, dtype=np.float64).reshape(len(points), -1)
+    if poses.shape[1] == 2:                # the heading only orients a target's direction
+        poses = np.column_stack([poses, np.zeros(len(poses))])
+    targets = np.full((len(points), 2), np.nan)
+    if has.any():
+        if progress is None:
+            t = running_target(points[has], poses[has], horizon, lengths[has])
+        else:
+            t = progress.target(points[has], poses[has], horizon, lengths[has],
+                                rows=np.flatnonzero(has))
+        targets[has] = t.point
+    return targets
+
+
 def path_features(target: RunningTarget, poses: np.ndarray, cfg: ObservationConfig) -> np.ndarray:
     """o_gp: (B, 5) running target in local polar features + path direction at the target."""
     poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
@@ -576,7 +624,8 @@ def runtime_pad(counts: Iterable[int], cfg: ObservationConfig) -> int:
 def disc_neighbours(positions: np.ndarray, velocities: np.ndarray, radius: float,
                     present: np.ndarray | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Ground-truth neighbours for training: every other robot of the same world as a disc.
+    """Ground-truth neighbours: every other robot of the same world as a disc (training, the
+    evaluation's ``truth`` source, the benchmarks, ``policy_api.perceived_neighbours``).
 
     ``positions``/``velocities`` (W, N, 2) world frame, ``present`` (W, N) robots that are
     still in the world. Returns the closest point of each other robot's disc to each robot,
@@ -586,14 +635,25 @@ def disc_neighbours(positions: np.ndarray, velocities: np.ndarray, radius: float
     pos = np.asarray(positions, dtype=np.float64)
     vel = np.asarray(velocities, dtype=np.float64)
     w, n = pos.shape[:2]
-    others = np.array([[j for j in range(n) if j != i] for i in range(n)],
-                      dtype=np.int64).reshape(n, max(n - 1, 0))
-    centre = pos[:, others]                     # (W, N, N-1, 2)
-    d = pos[:, :, None, :] - centre
-    dist = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-9)
-    closest = centre + radius * d / dist[..., None]
+    others = other_indices(n)
+    closest = disc_closest_points(pos[:, others], pos[:, :, None, :], radius)  # (W, N, N-1, 2)
     present = np.ones((w, n), bool) if present is None else np.asarray(present, bool)
     return closest, vel[:, others], present[:, others]
+
+
+def other_indices(n: int) -> np.ndarray:
+    """(n, n-1): row i lists every robot but i, in order."""
+    return np.array([[j for j in range(n) if j != i] for i in range(n)],
+                    dtype=np.int64).reshape(n, max(n - 1, 0))
+
+
+def disc_closest_points(centres: np.ndarray, observers: np.ndarray,
+                        radius: float) -> np.ndarray:
+    """The point of each disc of ``radius`` around ``centres`` closest to its observer
+    (arrays (..., 2) that broadcast): what a LiDAR tracker reports of a round body."""
+    d = observers - centres
+    dist = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-9)
+    return centres + radius * d / dist[..., None]
 
 
 # --------------------------------------------------------------------------- assembly
@@ -634,10 +694,10 @@ _ACTION_LO, _ACTION_HI = np.array([0.0, -1.0]), np.array([1.0, 1.0])
 
 
 __all__ = [
-    "LAYOUT_VERSION", "OUTPUT_NAME", "VARIANTS", "NeighbourGraph", "ObservationConfig",
-    "RunningTarget", "ScanHistory", "ScanResampler", "action_to_command", "build_observation",
-    "disc_neighbours", "goal_features", "input_names", "neighbour_graph", "path_features",
-    "PathProgress", "running_target", "runtime_pad", "scan_features", "to_local_polar",
-    "velocity_features",
-    "world_to_robot", "wrap_angle",
+    "LAYOUT_VERSION", "OUTPUT_NAME", "NeighbourGraph", "ObservationConfig", "PaddedPaths",
+    "PathProgress", "RunningTarget", "ScanHistory", "ScanResampler", "action_to_command",
+    "build_observation", "disc_closest_points", "disc_neighbours", "goal_features",
+    "input_names", "neighbour_graph", "other_indices", "padded_paths", "path_features",
+    "running_target", "running_targets", "runtime_pad", "scan_features", "to_local_polar",
+    "velocity_features", "world_to_robot", "wrap_angle",
 ]

@@ -9,22 +9,20 @@ Robot limits, LiDAR geometry and the horizon H are taken from ``robot.yaml`` thr
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 from giant_common.config import ConfigError, config_dir, ros_parameters
-from giant_local_nav.recovery import DeadlockRecovery, RecoverySettings
-from giant_local_nav.shield import CollisionShield
+from giant_local_nav.recovery import RecoverySettings
+from giant_local_nav.variants import GIANT_VARIANTS, NODE_NEIGHBOUR_SOURCES, check_variant
 
 NODE_NAME = "local_nav_node"
 
-VARIANTS = ("giant", "no_gp", "no_gnn")
-"""Model variants: the full model and the paper's two ablations (no global path, no GNN)."""
-
-NEIGHBOUR_SOURCES = ("tracked_clusters", "none")
+VARIANTS = GIANT_VARIANTS
+"""The variants the node runs (``variants.TABLE``): the full model and its two ablations."""
+NEIGHBOUR_SOURCES = NODE_NEIGHBOUR_SOURCES
 
 
 @dataclass(frozen=True)
@@ -49,12 +47,11 @@ class LocalNavParams:
     sync_inputs: bool
     sync_timeout_s: float
     diagnostics_period_s: float
-    shield: bool
+    safety: bool                  # safety.enabled: the safety layer (giant_local_nav.safety)
     shield_margin_m: float
     shield_horizon_s: float
     shield_previous_scan: bool
     shield_edge_extension_m: float
-    recovery: bool
     patience_s: tuple[float, float]
     retreat_speed: float
     retreat_s: float
@@ -62,29 +59,6 @@ class LocalNavParams:
     progress_s: float
     progress_radius_m: float
     seed: int
-
-    def collision_shield(self, radius: float) -> CollisionShield | None:
-        """The LiDAR collision shield for a robot of ``radius`` (None when switched off)."""
-        if not self.shield:
-            return None
-        return CollisionShield(radius=float(radius), margin=self.shield_margin_m,
-                               horizon_s=self.shield_horizon_s,
-                               previous_scan=self.shield_previous_scan,
-                               edge_extension=self.shield_edge_extension_m)
-
-    def deadlock_recovery(self, n: int, seed: int | None = None,
-                          names: Sequence[str] | None = None) -> DeadlockRecovery | None:
-        """The deadlock recovery for ``n`` robots named ``names`` (default ``robot_<i>``);
-        None when it or the shield is off.
-
-        ``seed`` overrides ``recovery.seed``; -1 there means fresh OS entropy. Draws depend
-        on the seed and each robot's name only (``recovery.DeadlockRecovery``).
-        """
-        if not (self.recovery and self.shield):
-            return None
-        s = self.seed if seed is None else int(seed)
-        return DeadlockRecovery(n, self.recovery_settings(), seed=None if s < 0 else s,
-                                names=names)
 
     def recovery_settings(self) -> RecoverySettings:
         """``recovery.*`` as the recovery's settings (ConfigError naming a bad key)."""
@@ -152,13 +126,6 @@ class LocalNavParams:
         self.recovery_settings()           # checks recovery.* (names the key)
 
 
-def check_variant(variant: str) -> str:
-    """Return ``variant`` or raise naming the accepted values."""
-    if variant not in VARIANTS:
-        raise ConfigError(f"variant must be one of {VARIANTS}, got {variant!r}")
-    return variant
-
-
 def boolean(value: Any) -> bool:
     """A YAML/ROS boolean; anything else is an error (bool("false") would be True)."""
     if isinstance(value, bool):
@@ -195,15 +162,14 @@ def from_block(block: dict[str, Any], source: str = "local_nav.yaml") -> LocalNa
         "plan_goal_tolerance_m": float, "max_plan_distance_m": float,
         "max_nan_fraction": float, "warn_throttle_s": float,
         "sync_inputs": boolean, "sync_timeout_s": float, "diagnostics_period_s": float,
-        "safety.shield": boolean, "safety.shield_margin_m": float,
+        "safety.enabled": boolean, "safety.shield_margin_m": float,
         "safety.shield_horizon_s": float, "safety.shield_previous_scan": boolean,
         "safety.shield_edge_extension_m": float,
-        "recovery.enabled": boolean,
         "recovery.patience_s": interval, "recovery.retreat_speed": float,
         "recovery.retreat_s": float, "recovery.wait_s": interval,
         "recovery.progress_s": float, "recovery.progress_radius_m": float, "recovery.seed": int,
     }
-    rename = {"recovery.enabled": "recovery"}
+    rename = {"safety.enabled": "safety"}
     kwargs: dict[str, Any] = {}
     for name, typ in names.items():
         if name not in flat:

@@ -20,13 +20,15 @@ neighbours) gets (0, 0) too -- an unsafe situation stops the robot, it never gue
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from giant_common.geometry import StaticGeometry
 from giant_common.robot import LidarParams, RobotParams, SharedParams, shared_params
+
+from giant_local_nav.observation import disc_closest_points, other_indices
+from giant_local_nav.observation import running_targets as running_targets  # StepInput.targets
 
 _P = TypeVar("_P", RobotParams, LidarParams)
 
@@ -86,8 +88,8 @@ class StepInput:
     goals: (N, 2) final goals.
     paths: N arrays (K_i, 2) of global-path points from the robot towards its goal; an empty
         array means "no valid plan" and the robot must stop.
-    targets: (N, 2) running target on each path (nearest point index + H, clamped to the end);
-        NaN where the path is empty.
+    targets: (N, 2) running target on each path (nearest point index + H, clamped to the end;
+        ``running_targets``); NaN where the path is empty.
     neighbours: N arrays (M_i, 4) [x, y, vx, vy] of the OTHER robots (or dynamic obstacles)
         as robot i perceives them (ground truth plus the paper's noise, or tracker output);
         (x, y) is the closest point of the other body, see ``NEIGHBOUR_FIELDS``.
@@ -215,21 +217,6 @@ def finalize_commands(cmds: np.ndarray, step: StepInput, robot: RobotParams) -> 
     return c
 
 
-def running_targets(paths: Sequence[np.ndarray], positions: np.ndarray,
-                    horizon: int) -> np.ndarray:
-    """(N, 2) running target of each robot: ``path[argmin_k |path[k] - p| + H]`` clamped to
-    the path's end (paper, eq. 3); NaN for an empty path. Ties pick the earliest point."""
-    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
-    out = np.full((len(pos), 2), np.nan)
-    for i, path in enumerate(paths):
-        p = np.asarray(path, dtype=float).reshape(-1, 2)
-        if len(p) == 0:
-            continue
-        k = int(np.argmin(np.sum((p - pos[i]) ** 2, axis=1)))
-        out[i] = p[min(k + int(horizon), len(p) - 1)]
-    return out
-
-
 def straight_paths(starts: np.ndarray, goals: np.ndarray, spacing: float = 0.35
                    ) -> list[np.ndarray]:
     """Straight-line paths from each start to its goal with points ``spacing`` apart (start
@@ -264,25 +251,21 @@ def perceived_neighbours(positions: np.ndarray, velocities: np.ndarray,
     the (M_i, 4) rows of all j != i whose centre is within ``max_range``: the centre
     perturbed uniformly in +-position_noise (the velocity in +-velocity_noise; the paper's
     +-0.1 m, +-0.1 m/s), then moved ``radius`` towards robot i's true position, i.e. the
-    closest point of a disc body (``NEIGHBOUR_FIELDS``; radius 0 gives centres).
+    closest point of a disc body (``NEIGHBOUR_FIELDS``; radius 0 gives centres). Without
+    noise and range these are ``observation.disc_neighbours``'s rows.
     """
     pos = np.asarray(positions, dtype=float).reshape(-1, 2)
     vel = np.asarray(velocities, dtype=float).reshape(-1, 2)
-    n = len(pos)
     out = []
-    for i in range(n):
-        others = np.array([j for j in range(n) if j != i], dtype=int)
-        if len(others):
-            others = others[np.linalg.norm(pos[others] - pos[i], axis=1) <= max_range]
-        rows = np.hstack([pos[others], vel[others]]) if len(others) else np.zeros((0, 4))
+    for i, others in enumerate(other_indices(len(pos))):
+        others = others[np.linalg.norm(pos[others] - pos[i], axis=1) <= max_range]
+        rows = np.hstack([pos[others], vel[others]])
         if rng is not None and len(rows):
             if position_noise > 0:
                 rows[:, :2] += rng.uniform(-position_noise, position_noise, (len(rows), 2))
             if velocity_noise > 0:
                 rows[:, 2:] += rng.uniform(-velocity_noise, velocity_noise, (len(rows), 2))
         if radius > 0 and len(rows):
-            d = pos[i] - rows[:, :2]
-            dist = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)
-            rows[:, :2] += radius * d / dist[:, None]
+            rows[:, :2] = disc_closest_points(rows[:, :2], pos[i], radius)
         out.append(rows)
     return out

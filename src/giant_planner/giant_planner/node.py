@@ -12,8 +12,9 @@ node: they are dropped with a throttled warning that names the field.
 
 One process serves the robots of ``robot_namespaces`` (or robot_0..robot_{num_robots-1}); with
 neither it serves one robot in its own namespace (``--ros-args -r __ns:=/robot_0``) on relative
-topics. Odometry poses are taken as ``map`` poses: in the simulator ``<ns>/odom`` coincides with
-``map`` (there is no tf2 on this project's wheels).
+topics. Odometry poses are taken as ``map`` poses unless ``localisation.pose_topic`` names a
+map-pose topic (AMCL's ``amcl_pose``): then they are corrected by it as tf's map -> odom would
+(:mod:`giant_common.ros_localisation`; there is no tf2 on this project's wheels).
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped
+from giant_common.ros_localisation import localisation_setup
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
@@ -104,6 +106,7 @@ class Robot:
     attempted: bool = False                 # planned (or failed) for the current goal
     last_plan_time: float = -math.inf       # node-clock s of the last planning attempt
     last_fail: tuple[str, float] = field(default=("", -math.inf))
+    loc: object = None                      # giant_common.ros_localisation.RobotLocalisation
 
 
 class PlannerNode(Node):
@@ -127,8 +130,11 @@ class PlannerNode(Node):
 
         self.create_subscription(OccupancyGrid, self.settings.map_topic, self._on_map, LATCHED)
         self.robots: dict[str, Robot] = {}
+        localisation = localisation_setup(self)   # map pose from odom + localisation.pose_topic
         for ns in names:
             r = Robot(ns, label=ns or self.get_namespace().strip("/") or "robot")
+            r.loc = localisation.robot(self, lambda name, ns=ns: self._topic(ns, name), r.label,
+                                       self._warn)
             r.plan_pub = self.create_publisher(Path, self._topic(ns, "plan"), LATCHED)
             self.create_subscription(PoseStamped, self._topic(ns, "goal_pose"),
                                      self._bind("goal_pose", self._on_goal, r), LATCHED)
@@ -237,7 +243,10 @@ class PlannerNode(Node):
         p = msg.pose.pose.position
         if not (math.isfinite(p.x) and math.isfinite(p.y)):
             raise ValueError(f"odom pose.pose.position = ({p.x}, {p.y}): must be finite")
-        r.position = (p.x, p.y)
+        q = msg.pose.pose.orientation
+        s = msg.header.stamp
+        x, y, _ = r.loc.map_pose(s.sec + 1e-9 * s.nanosec, (p.x, p.y, yaw_of(q)))
+        r.position = (float(x), float(y))
         if r.goal is None or not self.planner.has_map:
             return
         since = self._clock_s() - r.last_plan_time

@@ -2,7 +2,10 @@
 
 Publishes /map (transient local), /clock and, per robot ``robot_<i>``: scan (sensor-data
 QoS), odom (noisy, as the robot would measure it), goal_pose (transient local) and
-ground_truth (noise-free, for evaluation only); subscribes cmd_vel.
+ground_truth (noise-free, for evaluation only); subscribes cmd_vel. For localisation tests
+(:mod:`giant_sim.localisation_sim`) odom may drift (``odom_drift.*``), ``amcl_pose``
+(PoseWithCovarianceStamped in ``map``) may be published (``amcl_pose.*``), and the LiDAR may
+sit off-centre (``lidar.mount_*``; the scan is then raycast from there, in ``<ns>/laser``).
 
 Clock modes: ``realtime`` steps on a wall timer of dt / real_time_factor; ``lockstep``
 publishes the observations of step k, waits until every active robot has answered with a
@@ -29,11 +32,14 @@ import array
 import math
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped, Twist
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
+from giant_common.lidar_mount import LidarMount
+from giant_common.robot import shared_params
 from giant_common.throttle import Throttle
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rclpy.executors import ExternalShutdownException
@@ -49,10 +55,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
-from giant_common.config import ConfigError
+from giant_common.config import ConfigError, to_params
 from giant_sim import episode_status
 from giant_sim.lidar import beam_layout
-from giant_sim.occupancy import occupancy_grid
+from giant_sim.localisation_sim import SimLocalisation, sim_localisation_params
+from giant_sim.occupancy import world_grid
 from giant_sim.params import SimParams, sim_params
 from giant_sim.scenarios import load_scenario
 from giant_sim.world import ACTIVE, STATUS_NAMES, World
@@ -83,10 +90,20 @@ class SimNode(Node):
             self.declare_parameter(name, value)
         values = {k: self.get_parameter(k).value for k in vars(defaults)}
         self.cfg = SimParams(**values)  # validates; raises ConfigError
+        # Localisation tests (giant_sim.localisation_sim): drift, amcl_pose, the LiDAR mount.
+        extra = {**to_params(sim_localisation_params()),
+                 **{f"lidar.{k}": v for k, v in vars(shared_params().lidar).items()
+                    if k.startswith("mount_")}}
+        extra = {k: self.declare_parameter(k, v).value for k, v in extra.items()}
+        self.loc_cfg = sim_localisation_params(extra)
+        lidar = replace(shared_params().lidar, **{k[6:]: float(v) for k, v in extra.items()
+                                                  if k.startswith("lidar.")})
         sc = load_scenario(self.cfg.scenario, agents=self.cfg.agents or None, seed=self.cfg.seed,
                            scale=self.cfg.scale)
         self.world = World(sc, seed=self.cfg.seed, noise=self.cfg.noise,
-                           substeps=self.cfg.substeps)
+                           substeps=self.cfg.substeps, lidar_params=lidar)
+        self.loc = SimLocalisation(self.loc_cfg, self.world.poses, self.cfg.seed)
+        self.scan_frame = "base_link" if LidarMount.of(lidar).centred else "laser"
         n = self.world.n
         self.scenario_name = sc.name
         self.ns = [f"robot_{i}" for i in range(n)]
@@ -116,6 +133,9 @@ class SimNode(Node):
                         for ns in self.ns] if self.cfg.publish_ground_truth else []
         self.goal_pubs = [self.create_publisher(PoseStamped, f"/{ns}/goal_pose", LATCHED)
                           for ns in self.ns]
+        self.amcl_pubs = [self.create_publisher(PoseWithCovarianceStamped, f"/{ns}/amcl_pose",
+                                                10)
+                          for ns in self.ns] if self.loc_cfg.amcl_pose.enabled else []
         self.status_pub = (self.create_publisher(DiagnosticArray, episode_status.TOPIC, LATCHED)
                            if self.cfg.publish_ground_truth else None)
         self.start_srv = self.create_service(Trigger, "~/start", self.on_start)
@@ -182,6 +202,7 @@ class SimNode(Node):
         cmds = np.where(stale[:, None], 0.0, self.cmds)
         before = w.status.copy()
         w.step(cmds)
+        self.loc.advance(w.poses)
         moving = before == ACTIVE              # as the in-process harness counts travel
         self.travel_steps += moving
         self.speed_sum += np.where(moving, np.abs(w.velocities[:, 0]), 0.0)
@@ -228,7 +249,7 @@ class SimNode(Node):
 
     # ---------------------------------------------------------------- outputs
     def publish_map(self, sc) -> None:
-        gm = occupancy_grid(sc.geometry, self.cfg.map_resolution)
+        gm = world_grid(sc.geometry, self.cfg.map_resolution)
         msg = OccupancyGrid()
         msg.header.frame_id = "map"
         stamp(msg.header, self.world.time)
@@ -266,9 +287,12 @@ class SimNode(Node):
         drop = (self.drop_rng.random(w.n) < self.cfg.scan_drop_fraction
                 if self.cfg.scan_drop_fraction > 0.0 else np.zeros(w.n, dtype=bool))
         self.dropped_scans += int(np.count_nonzero(drop & (w.status == ACTIVE)))
+        odom_poses = self.loc.odometry(obs.poses)       # drifted when odom_drift is on
+        odom_vel = obs.velocities * np.column_stack([self.loc.velocity_scale(),
+                                                     np.ones(w.n)])
         for i, ns in enumerate(self.ns):
             scan = LaserScan()
-            scan.header.frame_id = f"{ns}/base_link"
+            scan.header.frame_id = f"{ns}/{self.scan_frame}"
             stamp(scan.header, t)
             scan.angle_min, scan.angle_increment = float(a0), float(inc)
             scan.angle_max = float(a0 + inc * (spec.beams - 1))
@@ -276,8 +300,8 @@ class SimNode(Node):
             scan.range_min, scan.range_max = float(spec.range_min), float(spec.range_max)
             scan.ranges = array.array("f", ranges[i].tobytes())
             # Odometry before the scan: a consumer that acts on the scan has this step's pose.
-            outbox.append((self.odom_pubs[i], self.odometry(ns, f"{ns}/odom", t, obs.poses[i],
-                                                            obs.velocities[i], var_p, var_v),
+            outbox.append((self.odom_pubs[i], self.odometry(ns, f"{ns}/odom", t, odom_poses[i],
+                                                            odom_vel[i], var_p, var_v),
                            i, False))
             if self.gt_pubs:
                 outbox.append((self.gt_pubs[i], self.odometry(ns, "map", t, w.poses[i],
@@ -285,6 +309,8 @@ class SimNode(Node):
                                i, False))
             if not drop[i]:                # scan_drop_fraction: this scan is lost
                 outbox.append((self.scan_pubs[i], scan, i, True))
+        for fix in self.loc.fixes(t, w.status == ACTIVE):   # amcl_pose, when enabled
+            outbox.append((self.amcl_pubs[fix.robot], self.map_pose(fix), fix.robot, False))
         self.expected = {i for i in range(w.n) if w.status[i] == ACTIVE and not drop[i]}
         self.pending = set(self.expected) if self.running else set()
         self.step_published_wall = time.monotonic()
@@ -317,6 +343,19 @@ class SimNode(Node):
                 continue
             pub.publish(msg)
         self.last_send_wall = time.monotonic()
+
+    @staticmethod
+    def map_pose(fix) -> PoseWithCovarianceStamped:
+        msg = PoseWithCovarianceStamped()
+        msg.header.frame_id = "map"
+        stamp(msg.header, fix.stamp)
+        msg.pose.pose.position.x, msg.pose.pose.position.y = (float(v) for v in fix.pose[:2])
+        yaw_quaternion(msg.pose.pose.orientation, float(fix.pose[2]))
+        cov = [0.0] * 36
+        cov[0] = cov[7] = float(fix.var_xy)
+        cov[35] = float(fix.var_yaw)
+        msg.pose.covariance = cov
+        return msg
 
     @staticmethod
     def odometry(ns: str, frame: str, t: float, pose: np.ndarray, vel: np.ndarray,

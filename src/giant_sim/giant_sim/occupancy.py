@@ -2,19 +2,23 @@
 
 ``occupancy_grid`` rasterises the exact geometry for the planner and the map topic; cells
 touched by a wall or a disc are occupied, so the grid is conservative. ``grid_to_geometry``
-goes the other way for maps loaded from disk: the boundary between occupied and free cells
-becomes merged wall segments, so LiDAR and contacts are exact against the cell squares.
+goes the other way for maps loaded from disk: a ``MapGeometry`` whose segments are the
+boundary between obstacle and free cells, merged into long walls (so LiDAR and contacts are
+exact against the cell squares, and cost what the outline costs, not what the area costs),
+and which keeps the obstacle cells themselves: an obstacle region is filled, a point deep
+inside one is inside, however far from its outline.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from giant_common.geometry import StaticGeometry, points_in_polygon
 
 FREE, OCCUPIED, UNKNOWN = 0, 100, -1
+UNKNOWN_POLICIES = ("obstacle", "free")
 
 
 @dataclass
@@ -88,16 +92,74 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.nonzero(d == 1)[0], np.nonzero(d == -1)[0], strict=True))
 
 
-def grid_to_geometry(gm: GridMap, unknown_is_obstacle: bool = True) -> StaticGeometry:
-    """Walls along every occupied/free cell boundary of a grid, merged into long segments."""
-    occ = gm.data == OCCUPIED
-    if unknown_is_obstacle:
-        occ |= gm.data == UNKNOWN
-    H, W = occ.shape
+def obstacle_cells(gm: GridMap, unknown: str = "obstacle") -> np.ndarray:
+    """(H, W) bool: the cells a robot's body may not overlap in the simulated world.
+
+    Occupied (100) cells always; unknown (-1) cells too unless ``unknown`` is ``"free"``.
+    The values 1..99 of a ``scale``/``raw`` map are free space, as nav2's static costmap
+    layer reads them by default (only 100 is lethal).
+    """
+    if unknown not in UNKNOWN_POLICIES:
+        raise ValueError(f"unknown = {unknown!r}: accepted values are {list(UNKNOWN_POLICIES)}")
+    blocked = gm.data >= OCCUPIED
+    if unknown == "obstacle":
+        blocked |= gm.data == UNKNOWN
+    return blocked
+
+
+@dataclass
+class MapGeometry(StaticGeometry):
+    """The static world of a loaded map: outline segments plus the filled obstacle cells.
+
+    ``grid`` is the map as loaded (with its unknown cells: what ``/map`` publishes),
+    ``blocked`` the (H, W) obstacle cells of ``grid`` under the scenario's ``unknown`` policy.
+    Everything outside the map is an obstacle too: its edge is a wall.
+    """
+
+    grid: GridMap | None = None
+    blocked: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+    unknown: str = "obstacle"
+
+    def cell_kinds(self, points: np.ndarray) -> list[str]:
+        """'free', 'occupied', 'unknown' or 'outside' (the map) for each point (N, 2).
+
+        A cell counts as 'free' when it is not an obstacle cell: with ``unknown: free`` an
+        unknown cell is 'free' here.
+        """
+        rc = self.grid.world_to_cell(np.asarray(points, dtype=float).reshape(-1, 2))
+        H, W = self.blocked.shape
+        out = []
+        for r, c in rc:
+            if not (0 <= r < H and 0 <= c < W):
+                out.append("outside")
+            elif not self.blocked[r, c]:
+                out.append("free")
+            else:
+                out.append("occupied" if self.grid.data[r, c] >= OCCUPIED else "unknown")
+        return out
+
+    def inside_obstacle(self, points: np.ndarray) -> np.ndarray:
+        """(N,) bool: points in an obstacle cell or outside the map."""
+        rc = self.grid.world_to_cell(np.asarray(points, dtype=float).reshape(-1, 2))
+        H, W = self.blocked.shape
+        ok = (rc[:, 0] >= 0) & (rc[:, 0] < H) & (rc[:, 1] >= 0) & (rc[:, 1] < W)
+        out = np.ones(len(rc), dtype=bool)
+        out[ok] = self.blocked[rc[ok, 0], rc[ok, 1]]
+        return out
+
+
+def grid_to_geometry(gm: GridMap, unknown: str = "obstacle") -> MapGeometry:
+    """A map's obstacle cells (see ``obstacle_cells``) as a filled ``MapGeometry``.
+
+    The segments are every boundary between an obstacle cell (or the outside of the map) and
+    a free cell, merged into maximal straight runs.
+    """
+    blocked = obstacle_cells(gm, unknown)
+    H, W = blocked.shape
     res = gm.resolution
     ox, oy = gm.origin
-    pad = np.zeros((H + 2, W + 2), dtype=bool)
-    pad[1:-1, 1:-1] = occ
+    pad = np.ones((H + 2, W + 2), dtype=bool)          # the outside of the map is an obstacle
+    pad[1:-1, 1:-1] = blocked
     segs: list[tuple[float, float, float, float]] = []
     horiz = pad[1:, 1:-1] != pad[:-1, 1:-1]  # (H+1, W): boundary below row r
     for r in np.nonzero(horiz.any(axis=1))[0]:
@@ -107,19 +169,38 @@ def grid_to_geometry(gm: GridMap, unknown_is_obstacle: bool = True) -> StaticGeo
     for c in np.nonzero(vert.any(axis=0))[0]:
         x = ox + c * res
         segs += [(x, oy + a * res, x, oy + b * res) for a, b in _runs(vert[:, c])]
-    return StaticGeometry(segments=np.array(segs).reshape(-1, 4),
-                          bounds=(ox, oy, ox + W * res, oy + H * res))
+    return MapGeometry(segments=np.array(segs).reshape(-1, 4),
+                       bounds=(ox, oy, ox + W * res, oy + H * res),
+                       grid=gm, blocked=blocked, unknown=unknown)
 
 
-def free_space_labels(gm: GridMap, clearance: float) -> np.ndarray:
+def world_grid(geom: StaticGeometry, resolution: float) -> GridMap:
+    """The occupancy grid of a static world, as ``/map`` carries it.
+
+    A loaded map is its own grid, unknown cells included, exactly as map_server would publish
+    it; any other world is rasterised at ``resolution``.
+    """
+    if isinstance(geom, MapGeometry) and geom.grid is not None:
+        return geom.grid
+    return occupancy_grid(geom, resolution)
+
+
+def free_space_labels(gm: GridMap, clearance: float, free: np.ndarray | None = None
+                      ) -> np.ndarray:
     """Connected components (8-connected) of cells at least ``clearance`` from obstacles.
 
-    0 marks cells too close to an obstacle; used to prove every goal is reachable.
+    ``free`` (H, W) bool says which cells are free (default: the cells of value 0); the
+    outside of the grid counts as an obstacle only when ``free`` is given (a loaded map's
+    edge is a wall; a rasterised world's grid ends beyond its walls). 0 marks cells too close
+    to an obstacle; used to prove every goal is reachable.
     """
     from scipy import ndimage
 
-    free = gm.data == FREE
-    dist = ndimage.distance_transform_edt(free) * gm.resolution
+    if free is None:
+        dist = ndimage.distance_transform_edt(gm.data == FREE)
+    else:
+        dist = ndimage.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1]
+    dist = dist * gm.resolution
     ok = dist > clearance
     labels, _ = ndimage.label(ok, structure=np.ones((3, 3), dtype=int))
     return labels

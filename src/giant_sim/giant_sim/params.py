@@ -8,6 +8,9 @@ from pathlib import Path
 
 from giant_common.config import ConfigError, config_dir, ros_parameters
 
+# sim.yaml sections read by giant_sim.localisation_sim (its own loader)
+LOCALISATION_SECTIONS = ("odom_drift", "amcl_pose")
+
 
 @dataclass(frozen=True)
 class SimParams:
@@ -61,6 +64,7 @@ def sim_params(path: str | None = None) -> SimParams:
     """Load ``config/sim.yaml`` (cached)."""
     p = Path(path) if path else config_dir() / "sim.yaml"
     block = ros_parameters(p, "sim_node")
+    block = {k: v for k, v in block.items() if k not in LOCALISATION_SECTIONS}
     try:
         return SimParams(**block)
     except TypeError as e:

@@ -4,7 +4,9 @@ A scenario file names a generator, a size (metres), a robot count and generator 
 ``load_scenario`` may override the robot count, scale the size and pick a seed. Generators
 are seeded and reproducible. Every generated scenario is validated before it is returned:
 starts and goals keep clear of walls, obstacles and each other, and every goal is reachable
-from its start through free space wide enough for the robot (checked on a 5 cm grid).
+from its start through free space wide enough for the robot (checked on a 5 cm grid). On a
+map (generator ``map``), starts and goals must also lie in free cells: unknown and occupied
+regions are filled obstacles (unknown ones unless the scenario says ``unknown: free``).
 """
 
 from __future__ import annotations
@@ -21,7 +23,13 @@ from giant_common.robot import shared_params
 
 from giant_common.config import ConfigError, config_dir, load_yaml
 from giant_sim.mapfile import load_map
-from giant_sim.occupancy import free_space_labels, grid_to_geometry, occupancy_grid
+from giant_sim.occupancy import (
+    UNKNOWN_POLICIES,
+    MapGeometry,
+    free_space_labels,
+    grid_to_geometry,
+    occupancy_grid,
+)
 
 
 class ScenarioError(ConfigError):
@@ -231,14 +239,27 @@ def gen_hallway(size: float, n: int, rng: np.random.Generator, radius: float, *,
 
 
 def gen_map(size: float, n: int, rng: np.random.Generator, radius: float, *,
-            map_file: str, robots: list[dict], base: Path | None = None) -> Layout:
-    """A map_server map as the static world; starts and goals listed in the scenario file."""
+            map_file: str, robots: list[dict], unknown: str = "obstacle",
+            base: Path | None = None) -> Layout:
+    """A map_server map as the static world; starts and goals listed in the scenario file.
+
+    Occupied and unknown cells are filled obstacles; ``unknown: free`` makes unknown cells
+    free space (a map whose grey area is known to be open floor).
+    """
+    if unknown not in UNKNOWN_POLICIES:
+        raise ScenarioError(f"map scenario: unknown = {unknown!r}; accepted values are "
+                            f"{list(UNKNOWN_POLICIES)}")
     path = Path(map_file)
     if not path.is_absolute() and base is not None:
         path = base / path
-    geom = grid_to_geometry(load_map(path))
+    geom = grid_to_geometry(load_map(path), unknown)
+    if not isinstance(robots, list):
+        raise ScenarioError("map scenario robots must be a list of "
+                            "{start: [x, y, theta], goal: [x, y]}")
     if n > len(robots):
-        raise ScenarioError(f"map scenario lists {len(robots)} robots, asked for {n}")
+        raise ScenarioError(f"map scenario lists {len(robots)} robots, asked for {n} (its robot "
+                            f"count is its robot list: ask for none, or for at most "
+                            f"{len(robots)})")
     try:
         starts = np.array([[*r["start"][:2], r["start"][2] if len(r["start"]) > 2 else 0.0]
                            for r in robots[:n]], dtype=float).reshape(-1, 3)
@@ -265,11 +286,48 @@ def scenario_names() -> list[str]:
     return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
 
 
+def scenario_path(name: str) -> Path:
+    """The YAML file of scenario ``name`` (a file in config/scenarios or a path to one)."""
+    path = Path(name)
+    if path.suffix not in (".yaml", ".yml"):
+        path = scenario_dir() / f"{name}.yaml"
+        if not path.is_file():
+            raise ScenarioError(f"unknown scenario '{name}'; valid: {', '.join(scenario_names())}"
+                                " (or a path to a scenario YAML file)")
+    return path
+
+
+def fixed_robot_count(name: str) -> int | None:
+    """The robot count a scenario fixes: a map scenario's robot list (its ``robots`` key if
+    given), None for a generated scenario, which lays out any count.
+
+    None too for a scenario that cannot be read: ``load_scenario`` says why when it is laid out.
+    """
+    try:
+        doc = load_yaml(scenario_path(name))
+    except ConfigError:
+        return None
+    if not isinstance(doc, dict) or doc.get("generator") != "map":
+        return None
+    listed = (doc.get("params") or {}).get("robots")
+    if not isinstance(listed, list):
+        return None
+    count = doc.get("robots", len(listed))
+    return count if isinstance(count, int) and not isinstance(count, bool) else None
+
+
 def unreachable(geom: StaticGeometry, starts: np.ndarray, goals: np.ndarray,
                 radius: float, resolution: float = 0.05) -> list[int]:
-    """Indices of robots whose goal cannot be reached from their start."""
-    gm = occupancy_grid(geom, resolution)
-    labels = free_space_labels(gm, radius)
+    """Indices of robots whose goal cannot be reached from their start.
+
+    A loaded map is checked on its own cells (``resolution`` applies to rasterised worlds).
+    """
+    if isinstance(geom, MapGeometry):
+        gm = geom.grid
+        labels = free_space_labels(gm, radius, free=~geom.blocked)
+    else:
+        gm = occupancy_grid(geom, resolution)
+        labels = free_space_labels(gm, radius)
     H, W = labels.shape
 
     def lab(p: np.ndarray) -> np.ndarray:
@@ -284,11 +342,37 @@ def unreachable(geom: StaticGeometry, starts: np.ndarray, goals: np.ndarray,
     return [i for i in range(len(starts)) if ls[i] == 0 or ls[i] != lg[i]]
 
 
+def _check_map_cells(sc: Scenario, what: str, pts: np.ndarray) -> None:
+    """ScenarioError for the first start/goal in an obstacle cell or outside a loaded map."""
+    geom = sc.geometry
+    if not isinstance(geom, MapGeometry):
+        return
+    for i, (kind, p) in enumerate(zip(geom.cell_kinds(pts), pts, strict=True)):
+        if kind == "free":
+            continue
+        x0, y0, x1, y1 = geom.bounds
+        where = (f"outside the map (x {x0:g}..{x1:g}, y {y0:g}..{y1:g})" if kind == "outside"
+                 else f"in {kind} space (a map cell of value {_cell_value(geom, p)})")
+        hint = (" or set 'unknown: free' in the scenario's params" if kind == "unknown" else "")
+        raise ScenarioError(f"{sc.name}: robot {i} {what} ({p[0]:.3f}, {p[1]:.3f}) is {where}; "
+                            f"{what}s must lie in free space: move it{hint}")
+
+
+def _cell_value(geom: MapGeometry, p: np.ndarray) -> int:
+    r, c = geom.grid.world_to_cell(p)
+    return int(geom.grid.data[r, c])
+
+
 def validate(sc: Scenario, radius: float) -> None:
-    """Raise ScenarioError if robots overlap anything at start or at their goals."""
+    """Raise ScenarioError if robots overlap anything at start or at their goals.
+
+    On a loaded map a start or goal must also lie in a free cell: a robot inside an unknown or
+    occupied region would be far from its outline, yet inside the obstacle.
+    """
     for what, pts in (("start", sc.starts[:, :2]), ("goal", sc.goals)):
         if not np.all(np.isfinite(pts)):
             raise ScenarioError(f"{sc.name}: a robot {what} is not finite")
+        _check_map_cells(sc, what, pts)
         c = clearance(pts, sc.geometry)
         bad = np.nonzero(c <= radius)[0]
         if len(bad):
@@ -312,12 +396,7 @@ def load_scenario(name: str, agents: int | None = None, seed: int = 0,
     ``agents`` overrides the robot count, ``scale`` multiplies the size, ``seed`` picks the
     random layout. Raises ScenarioError naming the problem and the valid choices.
     """
-    path = Path(name)
-    if path.suffix not in (".yaml", ".yml"):
-        path = scenario_dir() / f"{name}.yaml"
-        if not path.is_file():
-            raise ScenarioError(f"unknown scenario '{name}'; valid: {', '.join(scenario_names())}"
-                                " (or a path to a scenario YAML file)")
+    path = scenario_path(name)
     try:
         doc = load_yaml(path)
     except ConfigError as e:
@@ -331,9 +410,11 @@ def load_scenario(name: str, agents: int | None = None, seed: int = 0,
     params = dict(doc.get("params") or {})
     if gen_name == "map":
         params.setdefault("base", path.parent)
+    listed = params.get("robots") if gen_name == "map" else None
+    default_n = len(listed) if isinstance(listed, list) else 1
     try:
         size = float(doc.get("size", 10.0)) * (1.0 if scale is None else float(scale))
-        n = int(doc.get("robots", 1) if agents is None else agents)
+        n = int(doc.get("robots", default_n) if agents is None else agents)
     except (TypeError, ValueError) as e:
         raise ScenarioError(f"{path}: size and robots must be numbers") from e
     if n < 1:

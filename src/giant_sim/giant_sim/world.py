@@ -6,6 +6,10 @@ touches anything is marked COLLIDED and one whose centre comes within the goal t
 ARRIVED; either way it is frozen where it is, as in the paper's evaluation, and stays an
 obstacle for the others. Contacts are detected, not resolved: the paper counts the first
 touch as a failure, so pushing bodies apart would only hide it.
+
+A loaded map's obstacle regions are filled: their outline segments give the contacts, and a
+robot whose centre is in an obstacle cell (only possible if it was put there: it cannot get
+in without touching the outline) is COLLIDED as well.
 """
 
 from __future__ import annotations
@@ -15,10 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 from giant_common.kinematics import clamp_commands, integrate, world_velocity
+from giant_common.lidar_mount import LidarMount, sensor_poses
 from giant_common.robot import LidarParams, SharedParams, shared_params
 
 from giant_sim import lidar
 from giant_sim.noise import NoiseModel
+from giant_sim.occupancy import MapGeometry
 from giant_sim.params import sim_params
 from giant_sim.scenarios import Scenario
 
@@ -65,6 +71,8 @@ class World:
             raise ValueError(f"{len(self.lidar_specs)} LiDAR specs for {self.n} robots")
         self._segments = scenario.geometry.segments[None]
         self._obstacles = scenario.geometry.discs
+        geom = scenario.geometry
+        self._filled = geom if isinstance(geom, MapGeometry) and geom.grid is not None else None
         self._build_space()
 
     # ------------------------------------------------------------------ physics
@@ -146,6 +154,9 @@ class World:
             self._contacts.clear()
             self.space.step(h)
             t = t0 + (s + 1) * h
+            if self._filled is not None:
+                self._contacts += [(int(i), -1) for i in
+                                   idx[self._filled.inside_obstacle(new[:, :2])]]
             for i, j in self._contacts:
                 for r, other in ((i, j), (j, i)):
                     if r >= 0 and self.status[r] == ACTIVE:
@@ -175,7 +186,8 @@ class World:
         if any(self.lidar_specs[int(i)] != spec for i in idx):
             raise ValueError("robots with different LiDAR specs must be scanned separately")
         discs = np.vstack([np.column_stack([self.poses[:, :2], self.radius]), self._obstacles])
-        return lidar.scan(self.poses[idx][None], spec, discs=discs[None],
+        origins = sensor_poses(self.poses[idx], LidarMount.of(spec))  # the mounted LiDAR
+        return lidar.scan(origins[None], spec, discs=discs[None],
                           self_index=idx[None], segments=self._segments)[0]
 
     def observe(self) -> Observation:

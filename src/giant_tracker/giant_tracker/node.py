@@ -33,6 +33,7 @@ import rclpy
 import rclpy.executors
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
+from giant_common.ros_localisation import localisation_setup
 from nav_msgs.msg import OccupancyGrid, Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterUninitializedException
@@ -162,6 +163,7 @@ class RobotIO:
     pending: LaserScan | None = None   # a scan newer than every odometry received so far
     last_stamp: float | None = None    # stamp of the last processed scan ...
     last_cloud: PointCloud2 | None = None  # ... and the cloud published for it
+    loc: object = None                 # giant_common.ros_localisation.RobotLocalisation
 
 
 class TrackerNode(Node):
@@ -173,6 +175,9 @@ class TrackerNode(Node):
         p = self.params
         self.robots: list[RobotIO] = []
         self._warned: dict[str, float] = {}
+        # map pose from odometry and localisation.pose_topic (the clusters are then in 'map');
+        # returns of an off-centre LiDAR placed exactly through lidar.mount_*
+        self.localisation = localisation_setup(self)
         for ns in self._namespaces():
             prefix = f"/{ns}/" if ns else ""
             frame_ns = ns or self.get_namespace().strip("/")
@@ -182,6 +187,10 @@ class TrackerNode(Node):
                          marker_pub=self.create_publisher(MarkerArray,
                                                           prefix + "tracked_clusters/markers", 10),
                          default_frame=f"{frame_ns}/odom" if frame_ns else "odom")
+            io.tracker.mount = self.localisation.mount
+            io.loc = self.localisation.robot(
+                self, lambda name, prefix=prefix: prefix + name, io.ns or "robot",
+                lambda key, text: self._warn(text, key))
             self.create_subscription(LaserScan, prefix + "scan",
                                      lambda m, io=io: self._on_scan(io, m), qos_profile_sensor_data)
             self.create_subscription(Odometry, prefix + "odom",
@@ -242,8 +251,14 @@ class TrackerNode(Node):
                 return
             if not np.all(np.isfinite(twist)):
                 twist = None
-            io.odom.append(OdomSample(stamp_seconds(msg.header.stamp), pose, twist,
-                                      msg.header.frame_id or io.default_frame))
+            t = stamp_seconds(msg.header.stamp)
+            try:
+                pose = io.loc.map_pose(t, pose)
+            except ValueError as e:     # not localised: no clusters, so local_nav stops
+                self._warn(f"[{io.ns}] odom: {e}; scans not processed", f"{io.ns}/odom")
+                return
+            io.odom.append(OdomSample(t, pose, twist,
+                                      io.loc.frame or msg.header.frame_id or io.default_frame))
         except Exception as e:  # a malformed message must never stop the node
             self._warn(f"[{io.ns}] odom: dropped ({type(e).__name__}: {e})", f"{io.ns}/odom")
             return

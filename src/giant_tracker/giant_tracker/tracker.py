@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from giant_common.lidar_mount import LidarMount, sensor_poses
 
 from giant_tracker import imm, kalman
 from giant_tracker.association import associate
@@ -121,6 +122,7 @@ class Tracker:
         self.next_id = 1
         self.t: float | None = None
         self._model: tuple[float, imm.IMMModel] | None = None
+        self.mount = LidarMount()   # the LiDAR's pose in base_link (giant_common.lidar_mount)
 
     # -- configuration -------------------------------------------------------------------
     def set_map(self, data: np.ndarray | MapBackground, resolution: float = 0.0,
@@ -172,7 +174,8 @@ class Tracker:
         self.t = t
 
         sp = self.p.scan
-        pts = scan_to_world(scan, ego, sp.max_range_m, sp.no_return_margin_m)
+        sensor = ego if self.mount.centred else sensor_poses(ego, self.mount)  # exact returns
+        pts = scan_to_world(scan, sensor, sp.max_range_m, sp.no_return_margin_m)
         background = self.map if self.map is not None else self.accum
         if self.map is None:
             self.accum.recentre(ego[:2])

@@ -3,7 +3,7 @@
 What is timed is exactly the node's control cycle without ROS (``LocalNavigator``): every
 robot's scan is resampled into its history, then one ``step`` builds the batched
 observation (running target on the path, neighbour graph, o_z/o_g/o_v), runs the policy
-once and passes the commands through the collision shield (local_nav.yaml ``safety``).
+once, and the safety layer limits the commands (local_nav.yaml ``safety``), as in the node.
 Inputs come from the simulator: 40 robots of ``random_eval`` with their noisy scans (no
 return as +inf, as on the ROS topic), straight-line paths at the public code's 0.35 m
 spacing to their goals and ground-truth neighbours. onnxruntime gets one intra-op thread
@@ -29,6 +29,7 @@ from giant_local_nav.models import ModelError, shipped_model
 from giant_local_nav.observation import ObservationConfig, disc_neighbours
 from giant_local_nav.onnx_policy import OnnxPolicy
 from giant_local_nav.params import local_nav_params
+from giant_local_nav.safety import SafetyLayer
 from giant_sim.scenarios import load_scenario
 from giant_sim.world import World
 
@@ -81,9 +82,9 @@ def run() -> dict:
         policy, model = _policy(cfg, Path(tmp))
         nav = LocalNavigator(ROBOTS, policy, cfg, "giant",
                              goal_tolerance=sp.episode.goal_tolerance,
-                             stale_timeout_s=lp.stale_timeout_s,
-                             shield=lp.collision_shield(sp.robot.radius),   # as the node
-                             recovery=lp.deadlock_recovery(ROBOTS, seed=0))
+                             stale_timeout_s=lp.stale_timeout_s)
+        safety = SafetyLayer.from_params(lp, ROBOTS, radius=sp.robot.radius,   # as the node
+                                         w_max=cfg.w_max, lidar=cfg.lidar, seed=0)
         for i in range(ROBOTS):
             nav.set_odom(i, obs.poses[i], obs.velocities[i], 0.0)
             nav.set_goal(i, world.goals[i])
@@ -94,9 +95,11 @@ def run() -> dict:
         def cycle(robots: list[int]) -> None:
             for i in robots:
                 nav.set_scan(i, scans[i], a0, inc, 0.0, sp.lidar.range_max, 0.0)
-            _, status = nav.step(robots, 0.0)
+            cmds, status = nav.step(robots, 0.0)
             if any(s.value != "ok" for s in status):
                 raise RuntimeError(f"benchmark robots not driving: {set(status)}")
+            if safety is not None:
+                safety.apply(robots, cmds, nav.safety_inputs(robots), 0.0)
 
         single = _median_ms(lambda: cycle([0]), 400)
         batch = _median_ms(lambda: cycle(list(range(ROBOTS))), 200)
@@ -104,5 +107,5 @@ def run() -> dict:
     return {"policy": {"single_ms": round(single, 4), "batch40_ms": round(batch, 4),
                        "batch40_per_robot_ms": round(batch / ROBOTS, 4),
                        "mean_neighbours": round(neighbours, 2), "onnx_threads": 1,
-                       "shield": nav.shield is not None,
+                       "safety": safety is not None,
                        "model": model}}

@@ -101,8 +101,7 @@ def child_specs(cfg: BringupConfig, n_robots: int, seed: int, paused: bool = Tru
         **cfg.parameters.sim})
     specs = [ChildSpec("sim_node", KINDS[SIM], "", (), sim)]
     nav_overrides = {"variant": cfg.variant, "model": cfg.model,
-                     "neighbour_source": "tracked_clusters" if cfg.neighbours == "tracker"
-                     else "none",
+                     "neighbour_source": cfg.neighbours,   # one vocabulary (variants.py)
                      "sync_inputs": lockstep, "sync_timeout_s": cfg.lockstep.sync_timeout_s,
                      "diagnostics_period_s": cfg.diagnostics_period_s}
     roles = [PLANNER] + ([TRACKER] if cfg.neighbours == "tracker" else []) + [LOCAL_NAV]

@@ -15,7 +15,7 @@ from giant_local_nav.policy_api import Policy
 
 from giant_experiments.baselines.config import load_baseline_config
 
-BASELINES = ("nh-orca", "ga3c-cadrl")
+NH_ORCA, GA3C_CADRL = BASELINES = ("nh-orca", "ga3c-cadrl")
 
 
 def make_baseline(name: str, config_path: str | Path | None = None) -> Policy:
@@ -32,4 +32,4 @@ def make_baseline(name: str, config_path: str | Path | None = None) -> Policy:
     raise ValueError(f"unknown baseline {name!r}; accepted: {list(BASELINES)}")
 
 
-__all__ = ["BASELINES", "make_baseline"]
+__all__ = ["BASELINES", "GA3C_CADRL", "NH_ORCA", "make_baseline"]

@@ -36,9 +36,7 @@ from giant_common.lidar_beams import beam_layout
 from giant_common.robot import SharedParams, shared_params
 from giant_local_nav.models import shipped_file
 from giant_local_nav.observation import (
-    GOAL_FEATURES,
     METADATA_PREFIX,
-    VELOCITY_FEATURES,
     ObservationConfig,
     ScanHistory,
     ScanResampler,
@@ -50,63 +48,56 @@ from giant_local_nav.observation import (
 from giant_local_nav.onnx_policy import OnnxPolicy
 from giant_local_nav.policy_api import EpisodeContext, StepInput, finalize_commands, usable_robots
 
-from giant_common.config import ConfigError, config_dir, ros_parameters
-from giant_experiments.baselines.config import _build
+from giant_common.config import (
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Checked,
+    ConfigError,
+    config_dir,
+    in_range,
+    load,
+    need,
+    param,
+)
+from giant_local_nav import variants
 
-VARIANT = "drl_nav"
-"""Its name as a model variant (training, ONNX metadata); the evaluation method is ``drl-nav``."""
+VARIANT = variants.DRL_NAV.key
+"""Its name as a model variant (training, ONNX metadata); the evaluation method is
+``variants.DRL_NAV.method``."""
 
-MODEL_FILE = "drl_nav.onnx"
+MODEL_FILE = variants.DRL_NAV.model_file
 LAYOUT_VERSION = 1
 """Version of the DRL-Nav input layout (``DrlNavLayout``); stored in every exported model."""
 
-_SECTIONS = ("model", "observation", "network", "reward")
+SIZE = in_range(1)
 
 
 @dataclass(frozen=True)
-class DrlNavObservationParams:
+class DrlNavObservationParams(Checked):
     """``observation``: the paper's LiDAR and the stacked frames."""
 
-    beams: int
-    fov_deg: float
-    range_max: float
-    frames: int
-    goal_distance_clip: float
-
-    def __post_init__(self) -> None:
-        if self.beams < 8 or self.frames < 1:
-            raise ConfigError(f"drl_nav.observation: beams must be >= 8 and frames >= 1, got "
-                              f"{self.beams} and {self.frames}")
-        if not (0.0 < self.fov_deg <= 360.0) or not self.range_max > 0.0:
-            raise ConfigError(f"drl_nav.observation: fov_deg must be in (0, 360] and range_max "
-                              f"> 0, got {self.fov_deg} and {self.range_max}")
-        if not self.goal_distance_clip > 0.0:
-            raise ConfigError("drl_nav.observation.goal_distance_clip must be > 0, got "
-                              f"{self.goal_distance_clip}")
+    beams: int = param(check=in_range(8))
+    fov_deg: float = param(check=in_range(0.0, 360.0, lo_open=True))
+    range_max: float = param(check=POSITIVE)
+    frames: int = param(check=SIZE)
+    goal_distance_clip: float = param(check=POSITIVE)
 
 
 @dataclass(frozen=True)
-class DrlNavNetworkParams:
+class DrlNavNetworkParams(Checked):
     """``network``: layer sizes of the paper's network (actor and critic each)."""
 
-    conv1_channels: int
-    conv1_kernel: int
-    conv1_stride: int
-    conv2_channels: int
-    conv2_kernel: int
-    conv2_stride: int
-    conv_padding: int
-    scan_features: int
-    hidden: int
-    log_std_init: float
-
-    def __post_init__(self) -> None:
-        sizes = {k: v for k, v in self.__dict__.items() if k not in ("conv_padding",
-                                                                     "log_std_init")}
-        bad = sorted(k for k, v in sizes.items() if v < 1)
-        if bad or self.conv_padding < 0:
-            raise ConfigError(f"drl_nav.network: {bad or ['conv_padding']} must be >= 1 "
-                              "(conv_padding >= 0)")
+    conv1_channels: int = param(check=SIZE)
+    conv1_kernel: int = param(check=SIZE)
+    conv1_stride: int = param(check=SIZE)
+    conv2_channels: int = param(check=SIZE)
+    conv2_kernel: int = param(check=SIZE)
+    conv2_stride: int = param(check=SIZE)
+    conv_padding: int = param(check=NON_NEGATIVE)
+    scan_features: int = param(check=SIZE)
+    hidden: int = param(check=SIZE)
+    log_std_init: float = param(check=FINITE)
 
     def conv_length(self, beams: int) -> int:
         """Positions left after both convolutions (512 beams -> 128 with the paper's sizes)."""
@@ -116,47 +107,34 @@ class DrlNavNetworkParams:
 
 
 @dataclass(frozen=True)
-class DrlNavRewardParams:
+class DrlNavRewardParams(Checked):
     """``reward``: the paper's terms (added; see ``training.reward.drl_nav_reward``)."""
 
-    goal: float
-    collision: float
-    progress: float
-    rotation: float
-    rotation_threshold: float
-
-    def __post_init__(self) -> None:
-        if not self.rotation_threshold >= 0.0:
-            raise ConfigError("drl_nav.reward.rotation_threshold must be >= 0, got "
-                              f"{self.rotation_threshold}")
+    goal: float = param(check=FINITE)
+    collision: float = param(check=FINITE)
+    progress: float = param(check=FINITE)
+    rotation: float = param(check=FINITE)
+    rotation_threshold: float = param(check=NON_NEGATIVE, note="rad/s")
 
 
 @dataclass(frozen=True)
 class DrlNavConfig:
     """Everything in ``config/drl_nav.yaml``."""
 
-    model: str
-    observation: DrlNavObservationParams
-    network: DrlNavNetworkParams
-    reward: DrlNavRewardParams
+    model: str = param(note='"" = the shipped drl_nav.onnx')
+    observation: DrlNavObservationParams = param()
+    network: DrlNavNetworkParams = param()
+    reward: DrlNavRewardParams = param()
+
+    def __post_init__(self) -> None:
+        beams = self.observation.beams
+        need(self.network.conv_length(beams) >= 1, "observation.beams",
+             "enough for the network's convolutions", beams)
 
 
 def load_drl_nav_config(path: str | Path | None = None) -> DrlNavConfig:
     """Read ``config/drl_nav.yaml`` (or ``path``); ConfigError names a bad or missing key."""
-    p = Path(path) if path else config_dir() / "drl_nav.yaml"
-    block = ros_parameters(p)
-    unknown, missing = sorted(set(block) - set(_SECTIONS)), sorted(set(_SECTIONS) - set(block))
-    if unknown or missing:
-        raise ConfigError(f"{p}: unknown keys {unknown}, missing keys {missing}; accepted: "
-                          f"{list(_SECTIONS)}")
-    cfg = DrlNavConfig(str(block["model"] or ""),
-                       _build(DrlNavObservationParams, block, "observation", p),
-                       _build(DrlNavNetworkParams, block, "network", p),
-                       _build(DrlNavRewardParams, block, "reward", p))
-    if cfg.network.conv_length(cfg.observation.beams) < 1:
-        raise ConfigError(f"{p}: {cfg.observation.beams} beams are too few for the network's "
-                          "convolutions")
-    return cfg
+    return load(DrlNavConfig, Path(path) if path else config_dir() / "drl_nav.yaml")
 
 
 # --------------------------------------------------------------------------- observation
@@ -189,8 +167,7 @@ class DrlNavLayout(ObservationConfig):
     def input_shapes(self, variant: str = VARIANT) -> dict[str, tuple[int | str, ...]]:
         """Input name -> shape, in the network's order; ``"batch"`` is free."""
         _check_variant(variant)
-        return {"scans": ("batch", self.frames, self.beams), "goal": ("batch", GOAL_FEATURES),
-                "velocity": ("batch", VELOCITY_FEATURES)}
+        return self.shapes_of(variants.DRL_NAV.inputs)
 
     def metadata(self, variant: str = VARIANT) -> dict[str, str]:
         """What a model must agree on with its user; stored in the ONNX ``metadata_props``."""
@@ -246,8 +223,8 @@ class DrlNavPolicy:
     naming the expected inputs. ``lidar_overrides`` asks the runner for the paper's sensor.
     """
 
-    name = "drl-nav"
-    uses_neighbours = False
+    name = variants.DRL_NAV.method
+    uses_neighbours = variants.DRL_NAV.uses_neighbours
     """DRL-Nav sees other robots only in its scans: the harness computes no neighbours for it."""
 
     def __init__(self, model: str | Path | None = None, config_path: str | Path | None = None,

@@ -15,26 +15,33 @@ from functools import lru_cache
 
 import numpy as np
 from giant_common.robot import shared_params
-from giant_local_nav.observation import PathProgress, disc_neighbours, running_target
+from giant_local_nav.observation import (
+    PathProgress,
+    disc_neighbours,
+    padded_paths,
+    running_targets,
+)
 from giant_local_nav.policy_api import EpisodeContext, Policy, StepInput, params_for
+from giant_local_nav.variants import EVAL_NEIGHBOUR_SOURCES
 from giant_planner.errors import PlanningError
 from giant_planner.grid import OccupancyMap
 from giant_planner.planner import GlobalPlanner
 from giant_planner.replan import replan_due
-from giant_sim.occupancy import GridMap, occupancy_grid
+from giant_sim.occupancy import GridMap, world_grid
 from giant_sim.params import sim_params
 from giant_sim.scenarios import Scenario, load_scenario
 from giant_sim.world import ACTIVE, World
 
 from giant_experiments.evaluation.metrics import RobotRecord, aggregate, robot_records
 
-NEIGHBOUR_SOURCES = ("tracker", "truth")
+NEIGHBOUR_SOURCES = EVAL_NEIGHBOUR_SOURCES
 NOISE_MODES = ("paper", "none")
 
 
 @dataclass(frozen=True)
 class EpisodeSpec:
-    """Which episode to run."""
+    """Which episode to run. ``safety``: the method's commands pass through the safety layer
+    (``methods.make_policy(..., safety=True)``) or go to the robots as they are."""
 
     scenario: str
     agents: int | None = None
@@ -42,6 +49,7 @@ class EpisodeSpec:
     neighbours: str = "tracker"
     noise: str = "paper"
     max_time_s: float | None = None
+    safety: bool = False
 
     def __post_init__(self) -> None:
         if self.neighbours not in NEIGHBOUR_SOURCES:
@@ -92,7 +100,7 @@ def evaluation_planner() -> GlobalPlanner:
 def scenario_grid(sc: Scenario) -> GridMap:
     """The scenario's occupancy grid as sim_node publishes it (sim.yaml ``map_resolution``),
     for the planner and the trackers."""
-    return occupancy_grid(sc.geometry, sim_params().map_resolution)
+    return world_grid(sc.geometry, sim_params().map_resolution)
 
 
 def plan_paths(sc: Scenario, planner: GlobalPlanner | None = None,
@@ -167,35 +175,6 @@ def replan_paths(sc: Scenario, planner: GlobalPlanner, paths: list[np.ndarray],
     return np.array(rows, dtype=np.int64)
 
 
-def padded_paths(paths: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(N, P, 2) paths padded with their last point, their lengths (N,) and which are
-    non-empty (N,): one batched running-target call per step instead of one per robot."""
-    lengths = np.array([len(p) for p in paths], dtype=np.int64)
-    out = np.zeros((len(paths), max(1, int(lengths.max(initial=0))), 2))
-    for i, p in enumerate(paths):
-        if len(p):
-            out[i, :len(p)] = p
-            out[i, len(p):] = p[-1]
-    return out, np.maximum(lengths, 1), lengths > 0
-
-
-def running_targets(padded: tuple[np.ndarray, np.ndarray, np.ndarray], poses: np.ndarray,
-                    horizon: int, progress: PathProgress | None = None) -> np.ndarray:
-    """(N, 2) running target of every robot on its path (NaN without a path); the same
-    points ``observation.running_target`` picks robot by robot, searched from (and
-    advancing) ``progress`` when given -- what GIANT's own navigator does."""
-    paths, lengths, has = padded
-    targets = np.full((len(paths), 2), np.nan)
-    if has.any():
-        rows = np.flatnonzero(has)
-        if progress is None:
-            t = running_target(paths[has], poses[has], horizon, lengths[has])
-        else:
-            t = progress.target(paths[has], poses[has], horizon, lengths[has], rows=rows)
-        targets[has] = t.point
-    return targets
-
-
 def map_background(grid: GridMap, threshold: int):
     """The trackers' ``MapBackground`` of ``grid``, shared by every robot of an episode and
     cached across episodes on the same map: its distance transform is the costly part of
@@ -268,8 +247,20 @@ def truth_neighbours(world: World, rng: np.random.Generator, noise: bool) -> lis
 
 def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
                 planner: GlobalPlanner | None = None) -> EpisodeResult:
-    """Run one episode of ``policy`` and score it."""
+    """Run one episode of ``policy`` and score it.
+
+    With ``spec.safety`` the policy's commands pass through the safety layer
+    (``safety.SafePolicy``; a policy built with ``make_policy(..., safety=True)`` already
+    does); a policy behind the layer in an episode without it is a ValueError.
+    """
     t_wall = time.perf_counter()
+    if getattr(policy, "safety", False) != spec.safety:
+        if not spec.safety:
+            raise ValueError("a policy behind the safety layer in an episode with "
+                             "safety=False: build it with make_policy(..., safety=False)")
+        from giant_local_nav.safety import SafePolicy
+
+        policy = SafePolicy(policy)
     sc = load_scenario(spec.scenario, agents=spec.agents, seed=spec.seed)
     noisy = spec.noise == "paper"
     # A policy may declare other robot limits (GA3C-CADRL turns at 5.23 rad/s, as in the paper)

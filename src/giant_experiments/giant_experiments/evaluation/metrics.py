@@ -73,3 +73,41 @@ def aggregate(records: list[RobotRecord]) -> dict[str, float]:
         "extra_time_s": float(travel.mean() - (length / REFERENCE_SPEED).mean()),
         "avg_speed_mps": float(np.mean([r.avg_speed_mps for r in records])),
     }
+
+
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+CI_LEVEL = 0.95
+METRIC_KEYS = ("success_rate", "collision_rate", "stuck_rate", "extra_time_s", "avg_speed_mps")
+
+
+def bootstrap_intervals(episodes: list[list[RobotRecord]], resamples: int = BOOTSTRAP_RESAMPLES,
+                        seed: int = BOOTSTRAP_SEED, level: float = CI_LEVEL
+                        ) -> dict[str, list[float]]:
+    """Percentile bootstrap interval of every ``aggregate`` metric, resampling EPISODES.
+
+    Why episodes and not robots: robots of one episode share its layout and block one
+    another (one jammed door stops everyone behind it), so they are not independent
+    samples; episodes are. Each resample draws as many episodes as there are, with
+    replacement, and pools their robots exactly as ``aggregate`` does, so the interval is
+    around the same estimate. Seeded: the same episodes give the same interval.
+    Returns ``{"<metric>_ci95": [low, high]}``; NaN bounds when there are no robots.
+    """
+    tag = f"_ci{round(100 * level)}"
+    eps = [e for e in episodes if e]
+    if not eps:
+        return {k + tag: [float("nan")] * 2 for k in METRIC_KEYS}
+    # per-episode sums: robots, successes, collisions, stuck, travel, A* length, speed
+    sums = np.array([[len(e), sum(r.outcome == SUCCESS for r in e),
+                      sum(r.outcome == COLLISION for r in e), sum(r.outcome == STUCK for r in e),
+                      sum(r.travel_time_s for r in e), sum(r.astar_length_m for r in e),
+                      sum(r.avg_speed_mps for r in e)] for e in eps], dtype=float)
+    idx = np.random.default_rng(seed).integers(0, len(eps), size=(resamples, len(eps)))
+    tot = sums[idx].sum(axis=1)                          # (resamples, 7)
+    n = tot[:, 0]
+    values = {"success_rate": tot[:, 1] / n, "collision_rate": tot[:, 2] / n,
+              "stuck_rate": tot[:, 3] / n,
+              "extra_time_s": (tot[:, 4] - tot[:, 5] / REFERENCE_SPEED) / n,
+              "avg_speed_mps": tot[:, 6] / n}
+    q = [(1 - level) / 2, (1 + level) / 2]
+    return {k + tag: [float(x) for x in np.quantile(values[k], q)] for k in METRIC_KEYS}

@@ -9,7 +9,13 @@ cost minutes). Results come back as they finish:
   an interrupted ``giant_eval --table`` restarted with the same arguments loses at most the
   episodes that were running; a cell whose episodes are all done is written to
   ``cells/<key>.json`` and its partial file removed;
-* a finished cell is scored and the table files are rewritten at once.
+* a finished cell is scored (with bootstrap intervals over its episodes) and the table files
+  are rewritten at once.
+
+Stored episodes are reused, by seed, only under the same fingerprint (``cell_fingerprint``):
+the method's whole resolved configuration and model file, the safety layer's, the episode
+rules, the scenario file and the generator code. A cell stored with more episodes than asked
+serves the first ones; one with fewer runs only the missing seeds.
 
 A method whose model is missing (an ablation not trained yet, DRL-Nav before its model is
 shipped) is reported up front and in ``table.md`` and skipped; the other cells still run.
@@ -19,7 +25,9 @@ over from one episode to the next.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
+import inspect
 import json
 import sys
 import time
@@ -30,21 +38,33 @@ from pathlib import Path
 
 import numpy as np
 from giant_common.atomic import write_json
+from giant_common.robot import shared_params
 
 from giant_experiments.evaluation.harness import EpisodeSpec, protocol, run_episode
 from giant_experiments.evaluation.methods import make_policy
-from giant_experiments.evaluation.metrics import RobotRecord, aggregate
+from giant_experiments.evaluation.metrics import RobotRecord, aggregate, bootstrap_intervals
+from giant_experiments.evaluation.splits import TEST_FIRST_SEED, split_of
 from giant_experiments.evaluation.table import (
     Cell,
     bar_charts,
+    cell_episodes,
+    cell_path,
     grid_cells,
-    load_cell,
     paper,
     partial_path,
     save_cell,
     write_comparison,
     write_table,
 )
+
+EVALUATION_VERSION = 2
+"""Part of every cell's fingerprint. Bump it when a change to the harness, the metrics or a
+method's code changes results without changing any configuration the fingerprint reads, so
+that no stored cell from before is reused."""
+GENERATOR_MODULES = ("giant_sim.scenarios", "giant_sim.occupancy", "giant_sim.mapfile",
+                     "giant_common.geometry")
+"""The code that lays out a scenario (generators, validation, clearance): its source is part
+of every cell's fingerprint."""
 
 TRACKER_COST = 3.0
 """Rough cost of a robot-step with LiDAR trackers relative to one without; only orders the
@@ -68,13 +88,19 @@ class Job:
         return n * (TRACKER_COST if self.spec.neighbours == "tracker" else 1.0)
 
 
+def build_policy(method: str, model: str | None = None, safety: bool = False):
+    """``methods.make_policy`` with the safety layer on or off (off: the method alone)."""
+    return make_policy(method, model, safety=True) if safety else make_policy(method, model)
+
+
 def run_job(job: Job) -> dict:
     """Run one job (in a worker); exceptions come back as ``{"error": ...}``, not raised, so
     one broken episode does not take the other cells down."""
     out: dict = {"key": job.key, "seed": job.spec.seed, "method": job.method}
     cpu = time.process_time()
     try:
-        res = run_episode(make_policy(job.method, job.model), job.spec, record=job.record)
+        res = run_episode(build_policy(job.method, job.model, job.spec.safety), job.spec,
+                          record=job.record)
     except Exception as e:  # noqa: BLE001 - reported per job by the caller
         out["error"] = f"{type(e).__name__}: {e}"
         return out
@@ -106,64 +132,151 @@ def run_jobs(jobs: Iterable[Job], workers: int) -> Iterator[dict]:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def unavailable(method: str, model: str | None = None) -> str | None:
+def unavailable(method: str, model: str | None = None, safety: bool = False) -> str | None:
     """Why ``method`` cannot be evaluated (missing or unreadable model, missing module), or
     None when it can."""
     try:
-        make_policy(method, model)
-    except (FileNotFoundError, ImportError, RuntimeError, ValueError, OSError) as e:
+        build_policy(method, model, safety)
+    except (FileNotFoundError, ImportError, RuntimeError, ValueError, OSError, TypeError) as e:
         return f"{type(e).__name__}: {e}"
     return None
 
 
-def model_fingerprint(method: str, model: str | None = None) -> str:
-    """SHA-256 (first 16 hex digits) of the method's model file ("" when it has none) and the
-    harness protocol (``harness.protocol``) and the method's own settings: a cell stored with
-    another model, under other replanning / path-tracking rules or with the shield set
-    otherwise, must not be reused."""
-    policy = make_policy(method, model)
+def _file_sha(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def resolved(obj, depth: int = 6, _seen: frozenset = frozenset()):
+    """A JSON-able image of everything ``obj`` holds that can change what it computes:
+    dataclasses (every field), numbers, strings, containers, numpy arrays (their SHA-256),
+    the content hash of every existing file a string or path names, and, ``depth`` levels
+    deep, the attributes of the project's own objects (classes from ``giant_*`` modules).
+    Anything else (an ONNX session, an RVO2 simulator) is named by its type: what it
+    computes comes from the parameters and model files it was built from, which are here.
+    """
+    if isinstance(obj, (bool, int, float)) or obj is None:
+        return obj
+    if isinstance(obj, (str, Path)):
+        text = str(obj)
+        try:
+            is_file = 0 < len(text) < 4096 and Path(text).is_file()
+        except OSError:
+            is_file = False
+        return {"path": text, "sha256": _file_sha(text)} if is_file else text
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        a = np.ascontiguousarray(obj)
+        return f"ndarray{a.dtype}{a.shape}:" + hashlib.sha256(a.tobytes()).hexdigest()[:16]
+    if id(obj) in _seen or depth < 0:
+        return f"<{type(obj).__qualname__}>"
+    seen = _seen | {id(obj)}
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: resolved(getattr(obj, f.name), depth, seen)
+                for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): resolved(v, depth, seen) for k, v in sorted(obj.items(), key=str)}
+    if isinstance(obj, (list, tuple, set, frozenset)):
+        items = sorted(obj, key=repr) if isinstance(obj, (set, frozenset)) else obj
+        return [resolved(v, depth, seen) for v in items]
+    if type(obj).__module__.startswith("giant") and hasattr(obj, "__dict__"):
+        return {"type": type(obj).__qualname__,
+                **{k: resolved(v, depth - 1, seen) for k, v in sorted(vars(obj).items())
+                   if not inspect.isroutine(v)}}
+    return f"<{type(obj).__qualname__}>"
+
+
+def digest(fingerprint: dict) -> str:
+    """A short stable hash of a fingerprint dict (what a stored cell is compared by)."""
+    text = json.dumps(fingerprint, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def method_fingerprint(method: str, model: str | None = None, safety: bool = False,
+                       neighbours: str = "truth") -> dict:
+    """Everything a method's episodes depend on besides the scenario: the method as built
+    (``resolved``: its whole resolved configuration, safety layer included, and the content
+    of its model files), the episode rules (``harness.protocol``: planner, replanning, path
+    window), the shared robot / simulator parameters, the trackers' parameters when it sees
+    neighbours through them, and ``EVALUATION_VERSION``."""
+    from giant_sim.params import sim_params
+
+    policy = build_policy(method, model, safety)
     path = getattr(policy, "path", None)
-    digest = ("" if path is None or not Path(path).is_file()
-              else hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16])
-    settings = getattr(policy, "settings", "")          # e.g. GIANT's collision shield
-    return f"{digest}|{protocol()}" + (f";{settings}" if settings else "")
+    fp = {"method": method, "safety": bool(safety), "neighbours": neighbours,
+          "model_sha256": _file_sha(path) if path and Path(path).is_file() else "",
+          "policy": resolved(policy), "protocol": protocol(),
+          "robot": resolved(shared_params()), "sim": resolved(sim_params()),
+          "evaluation_version": EVALUATION_VERSION}
+    if neighbours == "tracker":
+        from giant_tracker.params import load_params
+
+        fp["tracker"] = resolved(load_params())
+    return fp
 
 
-def cell_fingerprint(method_fingerprint: str, cell: Cell, seed: int) -> str:
-    """The method's fingerprint plus a digest of the cell's first layout (walls, obstacles,
-    starts, goals of episode ``seed``): a cell stored before a scenario generator changed
-    must be rerun, not reused."""
+def generator_source_sha() -> str:
+    """SHA-256 of the source of ``GENERATOR_MODULES``."""
+    import importlib
+
+    h = hashlib.sha256()
+    for name in GENERATOR_MODULES:
+        h.update(Path(importlib.import_module(name).__file__).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def scenario_file(name: str) -> Path:
+    """The YAML file ``load_scenario(name)`` reads."""
+    from giant_sim.scenarios import scenario_dir
+
+    path = Path(name)
+    return path if path.suffix in (".yaml", ".yml") else scenario_dir() / f"{name}.yaml"
+
+
+def cell_fingerprint(method_fp: dict, cell: Cell, seed: int, noise: str = "paper") -> dict:
+    """The method's fingerprint plus the cell: its scenario file's content, the generator
+    code, a digest of the layout of episode ``seed`` (walls, obstacles, starts, goals; it
+    catches what the generator reads from elsewhere) and the noise mode."""
     from giant_sim.scenarios import load_scenario
 
     sc = load_scenario(cell.scenario, agents=cell.agents, seed=seed)
     h = hashlib.sha256()
     for a in (sc.geometry.segments, sc.geometry.discs, sc.starts, sc.goals):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
-    return f"{method_fingerprint}|layout={h.hexdigest()[:12]}"
+    return {**method_fp, "scenario": cell.scenario, "agents": cell.agents,
+            "scenario_sha256": _file_sha(scenario_file(cell.scenario)),
+            "generator_sha256": generator_source_sha(), "layout": h.hexdigest()[:16],
+            "noise": noise}
 
 
 def cell_row(method: str, scenario: str, agents: int | None, neighbours: str, noise: str,
-             seed: int, episodes: list[dict], fingerprint: str = "") -> dict:
-    """The aggregate row of a cell from its episode results (ordered by seed)."""
+             seed: int, episodes: list[dict], fingerprint: str = "", safety: bool = False
+             ) -> dict:
+    """The aggregate row of a cell from its episode results (ordered by seed), with a 95 %
+    bootstrap interval over episodes for every metric and each episode's robot records."""
     episodes = sorted(episodes, key=lambda r: r["seed"])
-    recs = [RobotRecord(**d) for r in episodes for d in r["records"]]
-    return {"method": method, "scenario": scenario, "agents": agents, "neighbours": neighbours,
-            "noise": noise, "episodes": len(episodes), "seed": seed, **aggregate(recs),
-            "model_sha256": fingerprint,
-            "episode_records": [{k: v for k, v in r.items() if k not in ("records", "key")}
-                                for r in episodes]}
+    per_episode = [[RobotRecord(**d) for d in r["records"]] for r in episodes]
+    recs = [x for e in per_episode for x in e]
+    splits = {split_of(r["seed"]) for r in episodes}
+    return {"method": method, "safety": bool(safety), "scenario": scenario, "agents": agents,
+            "neighbours": neighbours, "noise": noise,
+            "split": splits.pop() if len(splits) == 1 else "mixed",
+            "episodes": len(episodes), "seed": seed, **aggregate(recs),
+            **bootstrap_intervals(per_episode), "fingerprint": fingerprint,
+            "episode_records": [{k: v for k, v in r.items() if k != "key"} for r in episodes]}
 
 
 def run_cell(method: str, model: str | None, scenario: str, agents: int | None,
              episodes: int, seed: int, neighbours: str, noise: str, workers: int,
-             progress: bool = True, label: str = "") -> dict:
+             progress: bool = True, label: str = "", safety: bool = False) -> dict:
     """Run ``episodes`` episodes (seeds ``seed`` .. ``seed + episodes - 1``); returns the
     aggregate row plus per-episode records. Raises for an unknown method or missing model
     (before any worker starts) and for a failed episode."""
     from tqdm import tqdm
 
-    make_policy(method, model)  # fail fast (unknown method, missing model) before forking
-    jobs = [Job(label, method, model, EpisodeSpec(scenario, agents, seed + k, neighbours, noise))
+    build_policy(method, model, safety)  # fail fast (unknown method, missing model)
+    jobs = [Job(label, method, model, EpisodeSpec(scenario, agents, seed + k, neighbours, noise,
+                                                  safety=safety))
             for k in range(episodes)]
     results: list[dict] = []
     with tqdm(total=episodes, desc=label or f"{method} {scenario} {agents}",
@@ -175,61 +288,67 @@ def run_cell(method: str, model: str | None, scenario: str, agents: int | None,
             agg = aggregate([RobotRecord(**d) for x in results for d in x["records"]])
             bar.set_postfix(succ=f"{agg['success_rate']:.2f}", coll=f"{agg['collision_rate']:.2f}")
             bar.update(1)
-    return cell_row(method, scenario, agents, neighbours, noise, seed, results)
+    return cell_row(method, scenario, agents, neighbours, noise, seed, results, safety=safety)
 
 
-def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], episodes: int,
-              seed: int, noise: str, workers: int, gif: bool = True, progress: bool = True,
-              log: Callable[[str], None] | None = None) -> tuple[list[dict], list[str]]:
-    """Run (or resume) the paper's grid for ``methods`` plus the doorway ablation, writing
-    ``table.md``, ``table.json``, ``table_vs_paper.md``, ``bars_*.png`` and one GIF per
-    scenario (GIANT, the middle robot count) under ``out``.
+def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
+              episodes: int | None = None, seed: int = TEST_FIRST_SEED, noise: str = "paper",
+              workers: int = 2, gif: bool = True, progress: bool = True,
+              log: Callable[[str], None] | None = None, ablation_episodes: int | None = None,
+              safety: tuple[bool, ...] = (False, True)) -> tuple[list[dict], list[str]]:
+    """Run (or resume) the paper's grid for ``methods`` in each block of ``safety`` (the
+    methods alone, with the safety layer) plus the doorway ablation, writing ``table.md``,
+    ``table.json``, ``table_vs_paper.md``, ``bars_*.png`` and one GIF per scenario (GIANT
+    alone, the middle robot count) under ``out``. Cell k's episodes use seeds ``seed`` ..
+    ``seed + n - 1``, n from ``cell_episodes`` (paper_table.yaml unless ``episodes`` /
+    ``ablation_episodes`` override it).
 
     Returns (rows, problems): problems name skipped methods and failed episodes or GIFs.
     """
     from tqdm import tqdm
 
     say = log or (lambda m: print(f"giant_eval: {m}", file=sys.stderr))
-    cells = grid_cells(methods, neighbours_for)
+    cells = grid_cells(methods, neighbours_for, safety)
     order = {c.key: k for k, c in enumerate(cells)}
+    wanted = {c.key: cell_episodes(c, episodes, ablation_episodes) for c in cells}
     skipped: dict[str, str] = {}
-    prints: dict[str, str] = {}
-    for m in dict.fromkeys(c.method for c in cells):
-        why = unavailable(m)
+    prints: dict[tuple, dict] = {}
+    for m, on, nb in dict.fromkeys((c.method, c.safety, c.neighbours) for c in cells):
+        name = m + (" (safety layer)" if on else "")
+        why = unavailable(m, safety=on)
         if why is None:
-            prints[m] = model_fingerprint(m)
+            prints[m, on, nb] = method_fingerprint(m, None, on, nb)
         else:
-            skipped[m] = why
-            say(f"skipping {m}: {why}")
+            skipped[name] = why
+            say(f"skipping {name}: {why}")
     rows: list[dict] = []
     partial: dict[str, list[dict]] = {}
     jobs: list[Job] = []
     cell_prints: dict[str, str] = {}       # per cell, once: it lays out a scenario
     for cell in cells:
-        if cell.method in skipped:
+        if (cell.method, cell.safety, cell.neighbours) not in prints:
             continue
-        fp = cell_prints[cell.key] = cell_fingerprint(prints[cell.method], cell, seed)
-        row = load_cell(out, cell, episodes, seed=seed, noise=noise, fingerprint=fp)
-        if row is not None:
-            rows.append(row)
-            continue
-        done = _load_partial(partial_path(out, cell), seed, noise, fp, episodes)
+        fp = cell_prints[cell.key] = digest(cell_fingerprint(
+            prints[cell.method, cell.safety, cell.neighbours], cell, seed, noise))
+        seeds = range(seed, seed + wanted[cell.key])
+        done = _stored_episodes(out, cell, fp, seeds)
         have = {r["seed"] for r in done}
-        todo = [s for s in range(seed, seed + episodes) if s not in have]
+        todo = [s for s in seeds if s not in have]
         if not todo:
             rows.append(_finish(out, cell, done, seed, noise, fp))
             continue
         partial[cell.key] = done
-        jobs += [Job(cell.key, cell.method, None,
-                     EpisodeSpec(cell.scenario, cell.agents, s, cell.neighbours, noise))
-                 for s in todo]
+        jobs += [Job(cell.key, cell.method, None, EpisodeSpec(
+            cell.scenario, cell.agents, s, cell.neighbours, noise, safety=cell.safety))
+            for s in todo]
     gif_agents: dict[str, int] = {}
     gif_prints: dict[str, str] = {}
-    if gif and "giant" in methods and "giant" not in skipped:
+    if gif and "giant" in methods and ("giant", False, neighbours_for["giant"]) in prints:
         for scenario, counts in paper()["grid"].items():
             agents = counts[len(counts) // 2]
             cell = Cell("giant", scenario, agents, neighbours_for["giant"])
-            fp = cell_prints.get(cell.key) or cell_fingerprint(prints["giant"], cell, seed)
+            fp = cell_prints.get(cell.key) or digest(cell_fingerprint(
+                prints["giant", False, cell.neighbours], cell, seed, noise))
             # a GIF is redrawn when the model, the rules or the layout changed, like a cell
             if _gif_print(out, scenario) != fp:
                 gif_agents[scenario], gif_prints[scenario] = agents, fp
@@ -263,9 +382,9 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str], epi
             cell, done = by_key[key], partial[key]
             done.append(r)
             fp = cell_prints[cell.key]
-            if len(done) < episodes:
+            if len(done) < wanted[key]:
                 write_json(partial_path(out, cell), {"seed": seed, "noise": noise,
-                                                     "model_sha256": fp, "episodes": done})
+                                                     "fingerprint": fp, "episodes": done})
                 continue
             rows.append(_finish(out, cell, partial.pop(key), seed, noise, fp))
             bar.set_postfix_str(f"{key}: success {rows[-1]['success_rate']:.2f}")
@@ -288,23 +407,29 @@ def _gif_print(out: Path, scenario: str) -> str | None:
         return None
 
 
-def _load_partial(path: Path, seed: int, noise: str, fingerprint: str,
-                  episodes: int) -> list[dict]:
-    """Episodes of an interrupted cell run with the same seed, noise and model."""
-    try:
-        d = json.loads(path.read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return []
-    if (d.get("seed"), d.get("noise"), d.get("model_sha256")) != (seed, noise, fingerprint):
-        return []
-    return [r for r in d.get("episodes", []) if seed <= r.get("seed", -1) < seed + episodes]
+def _stored_episodes(out: Path, cell: Cell, fingerprint: str, seeds: range) -> list[dict]:
+    """The episodes of ``seeds`` already run for ``cell`` under the same fingerprint: from
+    its finished file (which may hold more seeds) and from its partial one."""
+    found: dict[int, dict] = {}
+    for path, key in ((cell_path(out, cell), "episode_records"),
+                      (partial_path(out, cell), "episodes")):
+        try:
+            d = json.loads(path.read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            continue
+        if not isinstance(d, dict) or d.get("fingerprint") != fingerprint:
+            continue
+        for r in d.get(key) or []:
+            if isinstance(r, dict) and r.get("seed") in seeds and "records" in r:
+                found.setdefault(r["seed"], r)
+    return [found[s] for s in sorted(found)]
 
 
 def _finish(out: Path, cell: Cell, episodes: list[dict], seed: int, noise: str,
             fingerprint: str) -> dict:
     """Score a complete cell, store it and drop its partial file."""
     row = cell_row(cell.method, cell.scenario, cell.agents, cell.neighbours, noise, seed,
-                   episodes, fingerprint)
+                   episodes, fingerprint, cell.safety)
     save_cell(out, cell, row)
     partial_path(out, cell).unlink(missing_ok=True)
     return row

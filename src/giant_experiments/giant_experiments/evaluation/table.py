@@ -1,8 +1,9 @@
 """The paper's table: the evaluation grid, per-cell results on disk, Markdown/JSON/PNG output.
 
-Each cell (method, scenario, agents, neighbour source) is stored as its own JSON file under
-``<out>/cells/`` the moment it finishes (atomically), so an interrupted ``giant_eval --table``
-restarted with the same arguments skips the cells already done.
+Each cell (method, safety layer on or off, scenario, agents, neighbour source) is stored as
+its own JSON file under ``<out>/cells/`` the moment it finishes (atomically), with every
+episode's robot records and the fingerprint of everything its result depends on
+(``runner``), so an interrupted ``giant_eval --table`` restarted skips what is done.
 """
 
 from __future__ import annotations
@@ -12,20 +13,27 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from giant_common.atomic import write_figure, write_json, write_text
+from giant_local_nav.variants import DRL_NAV, GIANT
 
 from giant_common.config import config_dir, load_yaml
+from giant_experiments.baselines import GA3C_CADRL, NH_ORCA
+from giant_experiments.evaluation.metrics import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, METRIC_KEYS
 
 SCENARIO_TITLES = {"circle_eval": "Circle (r 7.5 m)", "doorway_eval": "Doorway",
                    "corridor_eval": "Narrow corridor", "random_eval": "Random (8 obst.)"}
-TABLE_METHODS = ("nh-orca", "drl-nav", "ga3c-cadrl", "giant", "giant-no-shield")
-"""The paper's four methods, and GIANT's policy without our safety layer (not in the
-paper): the full row of what the learned policy does alone, next to the stack as shipped."""
-ROW_KEYS = ("method", "scenario", "agents", "neighbours", "episodes", "success_rate",
-            "collision_rate", "stuck_rate", "extra_time_s", "avg_speed_mps")
+TABLE_METHODS = (NH_ORCA, DRL_NAV.method, GA3C_CADRL, GIANT.method)
+"""The paper's four methods; each gets a row in both blocks of the table."""
+BLOCKS = ((False, "The methods alone (comparable with the paper)"),
+          (True, "With the safety layer (ours; not in the paper)"))
+"""Every grid cell runs twice: each method as the paper compares it, and the same method
+behind our method-independent safety layer, so that what the layer adds is measured per
+method instead of assumed."""
+ROW_KEYS = ("method", "safety", "scenario", "agents", "neighbours", "split", "seed", "episodes",
+            "robots", *METRIC_KEYS, *(k + "_ci95" for k in METRIC_KEYS))
 
 
 def paper() -> dict:
-    """``config/paper_table.yaml``: the grid and the paper's numbers."""
+    """``config/paper_table.yaml``: the grid, the episode counts and the paper's numbers."""
     return load_yaml(config_dir() / "paper_table.yaml")
 
 
@@ -35,28 +43,49 @@ class Cell:
     scenario: str
     agents: int
     neighbours: str
+    safety: bool = False
 
     @property
     def key(self) -> str:
-        return f"{self.method}__{self.scenario}__{self.agents}__{self.neighbours}"
+        base = f"{self.method}__{self.scenario}__{self.agents}__{self.neighbours}"
+        return base + ("__safety" if self.safety else "")
 
     @classmethod
     def of(cls, row: dict) -> Cell:
         """The cell a result row belongs to."""
-        return cls(row["method"], row["scenario"], row["agents"], row["neighbours"])
+        return cls(row["method"], row["scenario"], row["agents"], row["neighbours"],
+                   bool(row.get("safety", False)))
 
 
-def grid_cells(methods: list[str], neighbours_for: dict[str, str]) -> list[Cell]:
-    """The main grid for ``methods`` plus the doorway ablation (its cells whenever GIANT is
-    among ``methods``: the ablation belongs to GIANT's evaluation)."""
+def grid_cells(methods: list[str], neighbours_for: dict[str, str],
+               safety: tuple[bool, ...] = (False, True)) -> list[Cell]:
+    """The main grid for ``methods`` in each block of ``safety``, plus the doorway ablation
+    (the methods alone; its cells whenever GIANT is among ``methods``: the ablation belongs
+    to GIANT's evaluation)."""
     p = paper()
-    cells = [Cell(m, s, a, neighbours_for[m]) for m in methods
+    cells = [Cell(m, s, a, neighbours_for[m], on) for on in safety for m in methods
              for s, counts in p["grid"].items() for a in counts]
+    if False not in safety:
+        return cells
     ab = p["ablation"]
     wanted = [m for m in ab["methods"] if "giant" in methods or m in methods]
     cells += [Cell(m, ab["scenario"], ab["agents"], neighbours_for[m]) for m in wanted
               if Cell(m, ab["scenario"], ab["agents"], neighbours_for[m]) not in cells]
     return cells
+
+
+def cell_episodes(cell: Cell, grid: int | None = None, ablation: int | None = None) -> int:
+    """Episodes of ``cell``: paper_table.yaml ``episodes`` for a grid cell, ``ablation.
+    episodes`` for an ablation cell (the larger for GIANT's doorway cell, which is both);
+    ``grid`` / ``ablation`` override them."""
+    p = paper()
+    ab = p["ablation"]
+    n_grid = int(p["episodes"] if grid is None else grid)
+    n_ab = int(ab["episodes"] if ablation is None else ablation)
+    in_grid = cell.agents in p["grid"].get(cell.scenario, []) and cell.method in TABLE_METHODS
+    in_ab = (not cell.safety and cell.method in ab["methods"]
+             and (cell.scenario, cell.agents) == (ab["scenario"], ab["agents"]))
+    return max(n_grid if in_grid else 0, n_ab if in_ab else 0) or n_grid
 
 
 def cell_path(out: Path, cell: Cell) -> Path:
@@ -71,13 +100,13 @@ def partial_path(out: Path, cell: Cell) -> Path:
 def load_cell(out: Path, cell: Cell, episodes: int, seed: int | None = None,
               noise: str | None = None, fingerprint: str | None = None) -> dict | None:
     """A stored cell if it was run with the same episode count (and, when given, the same
-    first seed, noise and model fingerprint); None when it must be (re)run."""
+    first seed, noise and fingerprint); None when it must be (re)run."""
     p = cell_path(out, cell)
     try:
         row = json.loads(p.read_text())
     except (FileNotFoundError, json.JSONDecodeError):
         return None
-    want = {"episodes": episodes, "seed": seed, "noise": noise, "model_sha256": fingerprint}
+    want = {"episodes": episodes, "seed": seed, "noise": noise, "fingerprint": fingerprint}
     same = all(v is None or row.get(k) == v for k, v in want.items())
     return row if same else None
 
@@ -92,18 +121,25 @@ def _fmt(v: float | None, pct: bool = True) -> str:
     return f"{100 * v:.1f}" if pct else f"{v:.2f}"
 
 
-def _get(r: dict | None, k: str) -> float | None:
-    return None if r is None else r.get(k)
+def _with_ci(r: dict | None, k: str, pct: bool = True) -> str:
+    """A metric and its 95 % interval over episodes: ``96.7 [93.1, 99.0]``."""
+    v = _fmt(None if r is None else r.get(k), pct)
+    ci = None if r is None else r.get(k + "_ci95")
+    if v == "n/a" or not ci:
+        return v
+    return f"{v} [{_fmt(ci[0], pct)}, {_fmt(ci[1], pct)}]"
 
 
 METRICS = (
-    ("success", lambda r: _fmt(_get(r, "success_rate"))),
-    ("stuck / collision", lambda r: f"{_fmt(_get(r, 'stuck_rate'))} / "
-                                    f"{_fmt(_get(r, 'collision_rate'))}"),
-    ("extra time", lambda r: _fmt(_get(r, "extra_time_s"), False)),
-    ("avg speed", lambda r: _fmt(_get(r, "avg_speed_mps"), False)),
+    ("success", lambda r: _with_ci(r, "success_rate")),
+    ("stuck / collision", lambda r: f"{_with_ci(r, 'stuck_rate')} / "
+                                    f"{_with_ci(r, 'collision_rate')}"),
+    ("extra time", lambda r: _with_ci(r, "extra_time_s", False)),
+    ("avg speed", lambda r: _with_ci(r, "avg_speed_mps", False)),
 )
-"""The paper's four metric rows: name and how a result row is printed (%, s, m/s)."""
+"""The paper's four metric rows: name and how a result row is printed (%, s, m/s), each
+figure with its 95 % bootstrap interval over episodes in brackets."""
+UNITS = {"success": "%", "stuck / collision": "%", "extra time": "s", "avg speed": "m/s"}
 
 
 def _paper_value(numbers: dict, metric: str, k: int | None = None) -> str:
@@ -126,36 +162,62 @@ def _skipped_lines(skipped: dict[str, str] | None) -> list[str]:
                                                       skipped.items()]
 
 
+def _by_cell(rows: list[dict]) -> dict[tuple, dict]:
+    return {(r["method"], bool(r.get("safety", False)), r["scenario"], r["agents"]): r
+            for r in rows}
+
+
+def _about(rows: list[dict]) -> str:
+    """What the figures are over: episodes per cell, the seeds and their split, the
+    interval."""
+    counts = sorted({r["episodes"] for r in rows if r.get("episodes")})
+    seeds = sorted({(r.get("split"), r.get("seed")) for r in rows if r.get("seed") is not None})
+    where = "; ".join(f"{split or '?'} split, seeds from {s}" for split, s in seeds)
+    return ((f"{' / '.join(map(str, counts))} episodes per cell ({where}); " if counts else "")
+            + "every rate over all robots of all episodes of a cell. In brackets: the 95 % "
+            f"interval, a percentile bootstrap over episodes ({BOOTSTRAP_RESAMPLES} "
+            f"resamples, seed {BOOTSTRAP_SEED}; robots of one episode are not independent).")
+
+
 def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = None) -> Path:
-    """``table.md`` (paper layout, with the paper's GIANT numbers for reference) and
-    ``table.json`` (a list of rows). ``skipped``: methods not evaluated and why."""
+    """``table.md`` (paper layout, one section per block, the paper's GIANT numbers beside
+    the methods alone) and ``table.json`` (a list of rows, each with ``safety``)."""
     p = paper()
     cols = [(s, a) for s, counts in p["grid"].items() for a in counts]
-    by = {(r["method"], r["scenario"], r["agents"]): r for r in rows}
+    by = _by_cell(rows)
     head = "| metric | method | " + " | ".join(f"{SCENARIO_TITLES[s]} {a}" for s, a in cols) + " |"
     sep = "|" + "---|" * (len(cols) + 2)
     lines = ["# GIANT evaluation table", "",
-             "Success %; stuck % / collision %; extra time (s); average speed (m/s). Each cell: "
-             "all robots of all episodes. `paper` rows are the paper's numbers.", "", head, sep]
-    methods = [m for m in TABLE_METHODS if any(r["method"] == m for r in rows)
-               or m in (skipped or {})]
+             "Success %; stuck % / collision %; extra time (s); average speed (m/s). "
+             + _about(rows) + " `paper` rows are the paper's numbers.", ""]
     g = p["paper"]["giant"]
-    for metric, fn in METRICS:
-        for m in methods:
-            vals = [fn(by.get((m, s, a))) for s, a in cols]
-            lines.append(f"| {metric} | {m} | " + " | ".join(vals) + " |")
-        lines.append(f"| {metric} | paper GIANT | " + " | ".join(
-            _paper_value(g, metric, k) for k in range(len(cols))) + " |")
+    for on, title in BLOCKS:
+        methods = [m for m in TABLE_METHODS if any(r["method"] == m and
+                                                   bool(r.get("safety")) == on for r in rows)
+                   or m in (skipped or {})]
+        if not methods:
+            continue
+        lines += [f"## {title}", "", head, sep]
+        for metric, fn in METRICS:
+            for m in methods:
+                vals = [fn(by.get((m, on, s, a))) for s, a in cols]
+                lines.append(f"| {metric} | {m} | " + " | ".join(vals) + " |")
+            if not on:
+                lines.append(f"| {metric} | paper GIANT | " + " | ".join(
+                    _paper_value(g, metric, k) for k in range(len(cols))) + " |")
+        lines.append("")
     ab = p["ablation"]
-    lines += ["", f"## Ablation ({SCENARIO_TITLES[ab['scenario']]}, {ab['agents']} robots)", "",
-              "| method | success % | stuck % / collision % | extra time (s) | avg speed (m/s) |",
-              "|---|---|---|---|---|"]
+    lines += [f"## Ablation ({SCENARIO_TITLES[ab['scenario']]}, {ab['agents']} robots, the "
+              "methods alone)", "",
+              "| method | episodes | success % | stuck % / collision % | extra time (s) "
+              "| avg speed (m/s) |", "|---|---|---|---|---|---|"]
     for m in ab["methods"]:
-        r = by.get((m, ab["scenario"], ab["agents"]))
-        lines.append(f"| {m} | " + " | ".join(fn(r) for _, fn in METRICS) + " |")
+        r = by.get((m, False, ab["scenario"], ab["agents"]))
+        lines.append(f"| {m} | {r['episodes'] if r else '-'} | "
+                     + " | ".join(fn(r) for _, fn in METRICS) + " |")
     for m, numbers in ab.get("paper", {}).items():
-        lines.append(f"| paper {m} | " + " | ".join(_paper_value(numbers, metric)
-                                                    for metric, _ in METRICS) + " |")
+        lines.append(f"| paper {m} | 250 | " + " | ".join(_paper_value(numbers, metric)
+                                                          for metric, _ in METRICS) + " |")
     lines += _skipped_lines(skipped)
     write_text(out / "table.md", "\n".join(lines) + "\n")
     write_json(out / "table.json", [{k: r.get(k) for k in ROW_KEYS} for r in rows])
@@ -164,38 +226,44 @@ def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = No
 
 def write_comparison(out: Path, rows: list[dict], skipped: dict[str, str] | None = None
                      ) -> Path:
-    """``table_vs_paper.md``: README-ready, one table per metric, every cell "ours (paper)"
-    for every method of the paper's table, then the ablation the same way."""
+    """``table_vs_paper.md``: README-ready, one table per metric and block; in the block of
+    the methods alone every cell is "ours [interval] (paper)", the only rows comparable with
+    the paper; the safety-layer block has no paper figures (the paper has no such layer);
+    then the ablation the same way."""
     p = paper()
     cols = [(s, a) for s, counts in p["grid"].items() for a in counts]
-    by = {(r["method"], r["scenario"], r["agents"]): r for r in rows}
+    by = _by_cell(rows)
     head = "| method | " + " | ".join(f"{SCENARIO_TITLES[s]} {a}" for s, a in cols) + " |"
     sep = "|" + "---|" * (len(cols) + 1)
-    episodes = sorted({r.get("episodes") for r in rows if r.get("episodes")})
     lines = ["# Our results next to the paper's", "",
-             "Each cell: **ours** (paper). Ours: "
-             + (f"{', '.join(map(str, episodes))} episodes per cell, " if episodes else "")
-             + "all robots of all episodes; `giant_eval --table` (see `table.md`). "
-             "n/a: not evaluated.", ""]
-    for metric, fn in METRICS:
-        unit = {"success": "%", "stuck / collision": "%", "extra time": "s",
-                "avg speed": "m/s"}[metric]
-        lines += [f"## {metric} ({unit})", "", head, sep]
-        for m in TABLE_METHODS:
-            numbers = p["paper"].get(m)
-            vals = [f"**{fn(by.get((m, s, a)))}** ("
-                    + (_paper_value(numbers, metric, k) if numbers else "-") + ")"
-                    for k, (s, a) in enumerate(cols)]
-            lines.append(f"| {m} | " + " | ".join(vals) + " |")
-        lines.append("")
+             "Only the first block, **the methods alone**, is comparable with the paper: it "
+             "runs each method as the paper compares them. The second block puts the same "
+             "methods behind our safety layer (LiDAR collision shield and deadlock recovery), "
+             "which the paper's methods do not have; it is ours only and has no paper "
+             "figures.", "",
+             "Each cell: **ours** [95 % interval] (paper). " + _about(rows)
+             + " `giant_eval --table` (see `table.md`). n/a: not evaluated.", ""]
+    for on, title in BLOCKS:
+        lines += [f"# {title}", ""]
+        for metric, fn in METRICS:
+            lines += [f"## {metric} ({UNITS[metric]})", "", head, sep]
+            for m in TABLE_METHODS:
+                numbers = None if on else p["paper"].get(m)
+                vals = [f"**{fn(by.get((m, on, s, a)))}**"
+                        + (f" ({_paper_value(numbers, metric, k)})" if numbers else
+                           "" if on else " (-)")
+                        for k, (s, a) in enumerate(cols)]
+                lines.append(f"| {m} | " + " | ".join(vals) + " |")
+            lines.append("")
     ab = p["ablation"]
-    lines += [f"## Ablation ({SCENARIO_TITLES[ab['scenario']]}, {ab['agents']} robots)", "",
-              "| method | " + " | ".join(metric for metric, _ in METRICS) + " |",
-              "|---|" + "---|" * len(METRICS)]
+    lines += [f"## Ablation ({SCENARIO_TITLES[ab['scenario']]}, {ab['agents']} robots, the "
+              "methods alone; comparable with the paper's 250 trials)", "",
+              "| method | episodes | " + " | ".join(metric for metric, _ in METRICS) + " |",
+              "|---|---|" + "---|" * len(METRICS)]
     for m in ab["methods"]:
-        r = by.get((m, ab["scenario"], ab["agents"]))
+        r = by.get((m, False, ab["scenario"], ab["agents"]))
         numbers = ab.get("paper", {}).get(m)
-        lines.append(f"| {m} | " + " | ".join(
+        lines.append(f"| {m} | {r['episodes'] if r else '-'} | " + " | ".join(
             f"**{fn(r)}** (" + (_paper_value(numbers, metric) if numbers else "-") + ")"
             for metric, fn in METRICS) + " |")
     lines += _skipped_lines(skipped)
@@ -215,16 +283,24 @@ def bar_charts(out: Path, rows: list[dict]) -> list[Path]:
 
     written = []
     for s, counts in paper()["grid"].items():
-        methods = [m for m in TABLE_METHODS if any(r["method"] == m and r["scenario"] == s
-                                                   for r in rows)]
+        methods = [(m, on) for on, _ in BLOCKS for m in TABLE_METHODS
+                   if any(r["method"] == m and r["scenario"] == s
+                          and bool(r.get("safety")) == on for r in rows)]
         if not methods:
             continue
         fig, ax = plt.subplots(figsize=(6, 3))
         w = 0.8 / len(methods)
-        for k, m in enumerate(methods):
-            vals = [next((100 * r["success_rate"] for r in rows if r["method"] == m
-                          and r["scenario"] == s and r["agents"] == a), 0.0) for a in counts]
-            ax.bar(np.arange(len(counts)) + k * w, vals, w, label=m)
+        by = _by_cell(rows)
+        for k, (m, on) in enumerate(methods):
+            cells = [by.get((m, on, s, a)) for a in counts]
+            vals = [100 * r["success_rate"] if r else 0.0 for r in cells]
+            # the 95 % interval as an error bar (none where a cell is missing)
+            err = np.array([[100 * (r["success_rate"] - r["success_rate_ci95"][0]),
+                             100 * (r["success_rate_ci95"][1] - r["success_rate"])]
+                            if r and r.get("success_rate_ci95") else [0.0, 0.0]
+                            for r in cells]).T
+            ax.bar(np.arange(len(counts)) + k * w, vals, w, yerr=err, capsize=1.5,
+                   label=m + (" + safety" if on else ""), hatch="//" if on else None)
         ax.set_xticks(np.arange(len(counts)) + 0.4 - w / 2, [str(a) for a in counts])
         ax.set_xlabel("robots")
         ax.set_ylabel("success %")

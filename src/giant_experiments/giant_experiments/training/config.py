@@ -1,134 +1,165 @@
-"""``config/train.yaml`` as typed dataclasses; one place for every training constant."""
+"""``config/train.yaml`` as typed dataclasses; one place for every training constant.
+
+Loaded with the workspace's one loader (``giant_common.config``): a typo, a wrong type or an
+out-of-range value is a ConfigError naming the key (``ppo.epochs``) and the accepted values.
+``--set`` values and a resumed checkpoint's stored config go through the same checks.
+"""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+import re
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from giant_local_nav.params import VARIANTS
-
-from giant_common.config import ConfigError, config_dir, load_yaml
+from giant_common.config import (
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Check,
+    Checked,
+    choice,
+    coerce,
+    config_dir,
+    from_params,
+    in_range,
+    load_yaml,
+    need,
+    non_empty,
+    param,
+)
+from giant_local_nav import variants
 
 EXPERTS = ("nh-orca", "potential_field")
-DRL_NAV = "drl_nav"
-TRAIN_VARIANTS = (*VARIANTS, DRL_NAV)
+DEVICES = ("auto", "cpu", "cuda")
+DRL_NAV = variants.DRL_NAV.key
+TRAIN_VARIANTS = variants.VARIANTS
 """What ``giant_train`` can train: the GIANT variants and the DRL-Nav baseline (its
 observation, network and reward in ``config/drl_nav.yaml``; same PPO / DAgger machinery)."""
 
-
-@dataclass
-class EnvConfig:
-    worlds: int = 32
-    max_robots: int = 16
-    scenarios: list[str] = field(default_factory=lambda: ["random", "circle", "plus",
-                                                          "doorway", "room", "hallway"])
-    robots: dict[str, list[int]] = field(default_factory=dict)
-    max_episode_s: float = 60.0
-    noise: bool = True
+AT_LEAST_ONE = in_range(1)
+UNIT = in_range(0.0, 1.0)
+NON_EMPTY_LIST = Check("a non-empty list of scenario names", lambda v: len(v) > 0)
 
 
 @dataclass
-class RewardConfig:
-    goal: float = 15.0
-    collision: float = -25.0
-    social: float = -0.25
-    personal_space: float = 0.3
-    progress: float = 2.5
+class EnvConfig(Checked):
+    worlds: int = param(32, check=AT_LEAST_ONE)
+    max_robots: int = param(16, check=AT_LEAST_ONE)
+    scenarios: tuple[str, ...] = param(("random", "circle", "plus", "doorway", "room",
+                                        "hallway"), check=NON_EMPTY_LIST)
+    robots: Any = field(default_factory=dict)
+    """dict[str, list[int]]: scenario name -> [lo, hi] robot count per episode; checked by
+    ``robot_ranges`` (a mapping of lists, which the flat parameter coercion does not take)."""
+    max_episode_s: float = param(60.0, check=POSITIVE)
+    noise: bool = param(True)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.robots = robot_ranges(self.robots)
 
 
 @dataclass
-class PPOConfig:
-    lr_actor: float = 2e-5
-    lr_critic: float = 4e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    epochs: int = 10
-    clip: float = 0.2
-    entropy: float = 0.0
-    rollout_steps: int = 32
-    minibatch: int = 4096
-    max_grad_norm: float = 0.5
-    critic_warmup_updates: int = 5
-    robot_steps: float = 2e6
-    init_log_std: float = -2.3
+class RewardConfig(Checked):
+    goal: float = param(15.0, check=FINITE)
+    collision: float = param(-25.0, check=FINITE)
+    social: float = param(-0.25, check=FINITE)
+    personal_space: float = param(0.3, check=POSITIVE, note="m")
+    progress: float = param(2.5, check=FINITE)
 
 
 @dataclass
-class BCConfig:
-    expert: str = "nh-orca"
-    robot_steps: float = 1e6
-    beta_start: float = 1.0
-    beta_end: float = 0.2
-    lr: float = 1e-3
-    epochs: int = 2
-    minibatch: int = 2048
-    rollout_steps: int = 32
-    buffer_size: int = 400000
+class PPOConfig(Checked):
+    lr_actor: float = param(2e-5, check=POSITIVE)
+    lr_critic: float = param(4e-4, check=POSITIVE)
+    gamma: float = param(0.99, check=UNIT)
+    gae_lambda: float = param(0.95, check=UNIT)
+    epochs: int = param(10, check=AT_LEAST_ONE)
+    clip: float = param(0.2, check=POSITIVE)
+    entropy: float = param(0.0, check=FINITE)
+    rollout_steps: int = param(32, check=AT_LEAST_ONE)
+    minibatch: int = param(4096, check=AT_LEAST_ONE)
+    max_grad_norm: float = param(0.5, check=POSITIVE)
+    critic_warmup_updates: int = param(5, check=NON_NEGATIVE)
+    robot_steps: float = param(2e6, check=NON_NEGATIVE)
+    init_log_std: float = param(-2.3, check=FINITE)
 
 
 @dataclass
-class TrainConfig:
-    seed: int = 0
-    variant: str = "giant"
-    device: str = "auto"
-    threads: int = 2
+class BCConfig(Checked):
+    expert: str = param("nh-orca", check=choice(*EXPERTS))
+    robot_steps: float = param(1e6, check=NON_NEGATIVE, note="0 = no warm start")
+    beta_start: float = param(1.0, check=UNIT)
+    beta_end: float = param(0.2, check=UNIT)
+    lr: float = param(1e-3, check=POSITIVE)
+    epochs: int = param(2, check=AT_LEAST_ONE)
+    minibatch: int = param(2048, check=AT_LEAST_ONE)
+    rollout_steps: int = param(32, check=AT_LEAST_ONE)
+    buffer_size: int = param(400000, check=NON_NEGATIVE, note="0 = no aggregation")
+
+
+@dataclass
+class TrainConfig(Checked):
+    seed: int = param(0, check=NON_NEGATIVE)
+    variant: str = param("giant", check=choice(*TRAIN_VARIANTS))
+    device: str = param("auto", check=choice(*DEVICES))
+    threads: int = param(2, check=AT_LEAST_ONE)
     env: EnvConfig = field(default_factory=EnvConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     bc: BCConfig = field(default_factory=BCConfig)
-    checkpoint_every: int = 10
-    output_dir: str = "results/train"
+    checkpoint_every: int = param(10, check=AT_LEAST_ONE)
+    output_dir: str = param("results/train", check=non_empty("results/train"))
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
-def _build(cls: type, data: dict[str, Any], where: str) -> Any:
-    if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping")
-    known = {f.name: f for f in fields(cls)}
-    unknown = sorted(set(data) - set(known))
-    if unknown:
-        raise ConfigError(f"{where}: unknown keys {unknown}; accepted: {sorted(known)}")
-    kwargs = {}
-    for name, value in data.items():
-        default = known[name].default_factory() if callable(known[name].default_factory) \
-            else known[name].default
-        if is_dataclass(default):
-            kwargs[name] = _build(type(default), value, f"{where}.{name}")
-        elif isinstance(default, bool) or not isinstance(default, int | float):
-            kwargs[name] = value
-        elif isinstance(value, int | float | str) and not isinstance(value, bool):
-            # PyYAML reads "1.0e6" (no sign in the exponent) as a string: accept it as a number.
-            try:
-                kwargs[name] = type(default)(float(value)) if isinstance(default, int) \
-                    else float(value)
-            except ValueError as e:
-                raise ConfigError(f"{where}.{name}: expected a number, got {value!r}") from e
-            if isinstance(default, int) and float(value) != int(float(value)):
-                raise ConfigError(f"{where}.{name}: expected an integer, got {value!r}")
-        else:
-            kwargs[name] = value
-    return cls(**kwargs)
+_YAML11_EXPONENT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
 
 
-def from_dict(data: dict[str, Any], where: str = "train config") -> TrainConfig:
-    cfg = _build(TrainConfig, data, where)
-    if cfg.variant not in TRAIN_VARIANTS:
-        raise ConfigError(f"{where}: variant '{cfg.variant}' invalid; accepted: "
-                          f"{list(TRAIN_VARIANTS)}")
-    if cfg.device not in ("auto", "cpu", "cuda"):
-        raise ConfigError(f"{where}: device '{cfg.device}' invalid; accepted: auto, cpu, cuda")
-    if cfg.bc.expert not in EXPERTS:
-        raise ConfigError(f"{where}: bc.expert '{cfg.bc.expert}' invalid; accepted: "
-                          f"{list(EXPERTS)}")
-    if cfg.env.worlds < 1 or cfg.env.max_robots < 1:
-        raise ConfigError(f"{where}: env.worlds and env.max_robots must be >= 1")
+def _yaml_numbers(value: Any) -> Any:
+    """PyYAML (YAML 1.1) reads ``1.0e6`` and ``2e6`` -- no sign or no dot -- as strings;
+    a training budget written that way is meant as a number."""
+    if isinstance(value, Mapping):
+        return {k: _yaml_numbers(v) for k, v in value.items()}
+    if isinstance(value, str) and _YAML11_EXPONENT.fullmatch(value):
+        return float(value)
+    return value
+
+
+def robot_ranges(value: Any, source: str | None = None) -> dict[str, list[int]]:
+    """``env.robots``: scenario name -> [lo, hi] robot count, 1 <= lo <= hi."""
+    need(isinstance(value, Mapping), "env.robots",
+         "a mapping of scenario name -> [lo, hi]", value, source)
+    out = {}
+    for name, pair in value.items():
+        key = f"env.robots.{name}"
+        lo, hi = coerce(key, pair, tuple[int, int], source=source)
+        need(1 <= lo <= hi, key, "[lo, hi] with 1 <= lo <= hi", pair, source)
+        out[str(name)] = [lo, hi]
+    return out
+
+
+def from_dict(data: Any, where: str = "train config") -> TrainConfig:
+    """A checked ``TrainConfig`` from a (nested) mapping: the YAML, ``--set`` values applied
+    to it, or a checkpoint's stored config."""
+    need(isinstance(data, Mapping), "train config", "a mapping of its sections", data, where)
+    data = _yaml_numbers(data)
+    env = data.get("env")
+    robots: Any = {}
+    if isinstance(env, Mapping) and "robots" in env:
+        env = dict(env)
+        robots = env.pop("robots")
+        data = {**data, "env": env}
+    cfg = from_params(TrainConfig, data, where)
+    cfg.env.robots = robot_ranges(robots, where)
     return cfg
 
 
 def load_train_config(path: str | Path | None = None) -> TrainConfig:
     """Read ``config/train.yaml`` (or ``path``)."""
     p = Path(path) if path else config_dir() / "train.yaml"
-    return from_dict(load_yaml(p) or {}, str(p))
+    doc = load_yaml(p)
+    return from_dict({} if doc is None else doc, str(p))

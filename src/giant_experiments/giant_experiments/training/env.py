@@ -1,28 +1,23 @@
-"""The training environment: many simulated worlds stepped together, GIANT observations.
+"""The training environment: many simulated worlds stepped together, one task's observations.
 
 Each of ``env.worlds`` worlds runs one of the paper's six training scenarios with a robot
 count drawn from the curriculum range, in ``giant_sim.batch.BatchWorld`` (the simulator's
 kinematics, contact rules and LiDAR on padded arrays). Every robot gets its global path
-from the project's A* (``giant_planner``) at the start of its episode. Observations are
-built by ``giant_local_nav.observation`` -- the very module the node and the evaluation
-use -- from what the robot would perceive: LiDAR with the paper's noise, its own pose and
-velocity with noise, and neighbours from the simulator's ground truth with the same noise
-(the tracker is too slow for the training loop; the evaluation also runs the real one).
+from the project's A* (``giant_planner``) at the start of its episode. The environment
+hands the task (``tasks``: GIANT and its ablations, or DRL-Nav) what the robot would
+perceive: LiDAR with the paper's noise, its own pose and velocity with noise, and the other
+robots' ground-truth positions and velocities with the same noise (the tracker is too slow
+for the training loop; the evaluation also runs the real one). The task turns that into the
+model inputs with the same functions the node and the evaluation use, and scores each step.
 
 A robot's episode ends when it arrives (terminal), collides (terminal) or the world's time
 limit passes (truncation: bootstrapped, not terminal). A world restarts with a freshly
 drawn scenario once none of its robots is active.
-
-Variant ``drl_nav`` (the DRL-Nav baseline, ``config/drl_nav.yaml``) runs the same worlds,
-paths and noise, but the batched worlds cast the paper's own LiDAR (512 beams over the front
-180 degrees, 4 m) with the simulator's exact LiDAR code, the observation is
-``baselines.drl_nav.drl_nav_observation`` (scans, local goal = running target, velocity; no
-neighbours) and the reward is ``reward.drl_nav_reward``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from giant_common.robot import shared_params
@@ -31,9 +26,7 @@ from giant_local_nav.observation import (
     PathProgress,
     ScanHistory,
     action_to_command,
-    build_observation,
     disc_neighbours,
-    neighbour_graph,
 )
 from giant_planner.errors import PlanningError
 from giant_planner.grid import OccupancyMap
@@ -45,14 +38,15 @@ from giant_sim.occupancy import occupancy_grid
 from giant_sim.scenarios import Scenario, ScenarioError, load_scenario
 from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
 
-from giant_experiments.baselines.drl_nav import (
-    drl_nav_layout,
-    drl_nav_lidar_overrides,
-    drl_nav_observation,
-    load_drl_nav_config,
+from giant_experiments.training.config import TrainConfig
+from giant_experiments.training.tasks import (
+    DrlNavTask,
+    Perception,
+    Task,
+    Transition,
+    check_task,
+    make_task,
 )
-from giant_experiments.training.config import DRL_NAV, TrainConfig
-from giant_experiments.training.reward import drl_nav_reward, reward, social_distance
 
 CAPACITY_SEGMENTS, CAPACITY_DISCS = 40, 16
 
@@ -92,19 +86,15 @@ class Step:
 
 
 class VecNavEnv:
-    """W worlds x N robot slots of GIANT navigation."""
+    """W worlds x N robot slots of navigation; ``task`` (from the variant, or given) says
+    what the robots sense, what the model sees and how a step is rewarded."""
 
-    def __init__(self, cfg: TrainConfig, seed: int = 0, obs_cfg: ObservationConfig | None = None):
+    def __init__(self, cfg: TrainConfig, seed: int = 0, obs_cfg: ObservationConfig | None = None,
+                 task: Task | None = None):
         self.cfg = cfg
         self.ec = cfg.env
         self.sp = shared_params()
-        self.variant = cfg.variant
-        # DRL-Nav: its own observation layout, LiDAR and reward (config/drl_nav.yaml).
-        self.drl = load_drl_nav_config() if cfg.variant == DRL_NAV else None
-        self.obs_cfg = obs_cfg or (drl_nav_layout(self.drl, self.sp) if self.drl is not None
-                                   else ObservationConfig.default())
-        params = None if self.drl is None else replace(
-            self.sp, lidar=replace(self.sp.lidar, **drl_nav_lidar_overrides(self.obs_cfg)))
+        self.task = check_task(task) if task is not None else make_task(cfg, self.sp, obs_cfg)
         self.rng = np.random.default_rng(seed)
         self.noise_rng = np.random.default_rng(seed + 7919)
         self.W, self.N = self.ec.worlds, self.ec.max_robots
@@ -112,7 +102,8 @@ class VecNavEnv:
         self.max_steps = int(round(self.ec.max_episode_s / self.dt))
         self.planner = GlobalPlanner()
         scs = [self._sample_scenario() for _ in range(self.W)]
-        self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise, params=params,
+        self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise,
+                                params=self.task.world_params(self.sp),
                                 capacity=(self.N, CAPACITY_SEGMENTS, CAPACITY_DISCS))
         self.angles = beam_angles(self.world.params.lidar)
         self.paths = np.zeros((self.W, self.N, 2, 2))
@@ -136,12 +127,21 @@ class VecNavEnv:
         return state
 
     def __setstate__(self, state: dict) -> None:
-        state.setdefault("drl", None)   # checkpoints from before the DRL-Nav variant
         if "progress" not in state:     # from before PathProgress: they go on with eq. 3 as is
             w, n = state["W"], state["N"]
             state["progress"] = PathProgress(w * n, 0)
+        if "task" not in state:         # from before tasks: the variant's, as it was saved
+            drl, obs_cfg = state.pop("drl", None), state.pop("obs_cfg")
+            state.pop("variant", None)
+            state["task"] = (make_task(state["cfg"], state["sp"], obs_cfg) if drl is None
+                             else DrlNavTask(drl, state["sp"], obs_cfg))
         self.__dict__.update(state)
         self.planner = GlobalPlanner()
+
+    @property
+    def obs_cfg(self) -> ObservationConfig:
+        """The task's input layout (path horizon and window, action limits)."""
+        return self.task.obs_cfg
 
     # ------------------------------------------------------------------ scenarios and paths
     def _sample_scenario(self) -> Scenario:
@@ -202,17 +202,9 @@ class VecNavEnv:
                                       rows=slots)
         self.target[slots] = target.point
         self.obs_poses[slots] = flat_poses
-        if self.drl is not None:   # DRL-Nav: scans, local goal (the running target), velocity
-            return drl_nav_observation(self.obs_cfg, self.history.frames[slots], flat_poses,
-                                       vel.reshape(-1, 2), target.point)
-        pts, nvel, valid = disc_neighbours(poses[..., :2], wvel, self.sp.robot.radius,
-                                           present=bw.exists[widx])
-        m = max(N - 1, 0)
-        graph = neighbour_graph(pts.reshape(len(slots), m, 2), nvel.reshape(len(slots), m, 2),
-                                flat_poses, self.obs_cfg, valid.reshape(len(slots), m))
-        return build_observation(self.obs_cfg, self.variant, self.history.frames[slots],
-                                 flat_poses, vel.reshape(-1, 2), bw.goals[widx].reshape(-1, 2),
-                                 target, graph)
+        return self.task.observation(Perception(
+            self.history.frames[slots], flat_poses, vel.reshape(-1, 2),
+            bw.goals[widx].reshape(-1, 2), target, poses[..., :2], wvel, bw.exists[widx]))
 
     @property
     def alive(self) -> np.ndarray:
@@ -277,13 +269,8 @@ class VecNavEnv:
         bw.step(cmds)
         arrived = was & (bw.status == ARRIVED)
         collided = was & (bw.status == COLLIDED)
-        if self.drl is not None:   # DRL-Nav's reward: its |w| penalty on the executed turn rate
-            r = drl_nav_reward(self.drl.reward, arrived, collided, prev, bw.poses[..., :2],
-                               target, cmds[..., 1])
-        else:
-            d_min = social_distance(bw.poses[..., :2], bw.exists, self.sp.robot.radius)
-            r = reward(self.cfg.reward, arrived, collided, prev, bw.poses[..., :2], target,
-                       d_min)
+        r = self.task.reward(Transition(arrived, collided, prev, bw.poses[..., :2], target, cmds,
+                                        bw.exists))
         r = np.where(was, r, 0.0).astype(np.float32)
         self.returns += r
         timeout = bw.steps >= self.max_steps

@@ -10,9 +10,10 @@ Stages (``config/train.yaml``):
 2. ``ppo`` -- the paper's PPO (Table I) from the warm-started actor, after a few value-only
    updates so the critic starts from the policy's returns instead of noise.
 
-``--variant drl_nav`` trains the DRL-Nav baseline (Long et al. 2018) with the same stages
-and hyperparameters: its observation, network and reward come from ``config/drl_nav.yaml``
-(``baselines.drl_nav``, ``drl_nav_network``), the result is ``drl_nav.onnx``.
+The variant picks the task (``tasks``): what the worlds sense, the observation, the reward
+and the network. ``--variant drl_nav`` trains the DRL-Nav baseline (Long et al. 2018) with
+the same stages and hyperparameters; its task reads ``config/drl_nav.yaml`` and the result
+is ``drl_nav.onnx``.
 
 Every ``checkpoint_every`` updates and on Ctrl-C the full state (networks, optimisers,
 counters, the environment and its random generators) is saved atomically to
@@ -28,7 +29,6 @@ import json
 import signal
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -36,10 +36,9 @@ import numpy as np
 import torch
 from giant_common.atomic import write_figure, write_text
 
-from giant_experiments.network import ActorCritic, ActorCriticPair, as_tensors, export_onnx
+from giant_experiments.network import as_tensors, export_onnx
 from giant_experiments.training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from giant_experiments.training.config import (
-    DRL_NAV,
     TRAIN_VARIANTS,
     TrainConfig,
     from_dict,
@@ -54,6 +53,7 @@ from giant_experiments.training.ppo import (
     gae,
     ppo_update,
 )
+from giant_experiments.training.tasks import Task
 
 CSV_FIELDS = ["update", "stage", "robot_steps", "wall_s", "steps_per_s", "reward_per_step",
               "episodes", "success", "collision", "timeout", "return", "bc_loss",
@@ -91,12 +91,13 @@ def pick_device(name: str) -> torch.device:
 class Trainer:
     """Owns the environment, the networks and the loop; ``run`` trains to the budgets."""
 
-    def __init__(self, cfg: TrainConfig, out: Path, device: torch.device) -> None:
+    def __init__(self, cfg: TrainConfig, out: Path, device: torch.device,
+                 task: Task | None = None) -> None:
         self.cfg, self.out, self.device = cfg, out, device
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
-        self.env = VecNavEnv(cfg, seed=cfg.seed)
-        self.model = build_model(self.env).to(device)
+        self.env = VecNavEnv(cfg, seed=cfg.seed, task=task)
+        self.model = self.env.task.build_model().to(device)
         self.opt_actor = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.ppo.lr_actor)
         self.opt_critic = torch.optim.Adam(self.model.critic.parameters(), lr=cfg.ppo.lr_critic)
         self.opt_bc = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.bc.lr)
@@ -297,15 +298,6 @@ class Trainer:
               file=sys.stderr)
 
 
-def build_model(env: VecNavEnv) -> ActorCriticPair:
-    """The actor-critic pair of the environment's variant, for its observation layout."""
-    if env.drl is not None:
-        from giant_experiments.drl_nav_network import DrlNavActorCritic
-
-        return DrlNavActorCritic(env.obs_cfg, env.drl.network)
-    return ActorCritic(env.variant, env.obs_cfg)
-
-
 def plot_curves(log: Path, out: Path) -> Path | None:
     """Learning curves (success / collision rates and reward per step) from the CSV log."""
     try:
@@ -388,12 +380,20 @@ def resolve_config(base: dict[str, Any], sets: list[str], variant: str | None = 
             node = node[p]
         if leaf not in node:
             raise KeyError(key)
-        node[leaf] = json.loads(value) if value[:1] in "[{\"" or value.replace(
-            ".", "", 1).replace("e", "", 1).replace("-", "").isdigit() else value
+        node[leaf] = _set_value(value)
     for k, v in (("variant", variant), ("seed", seed), ("output_dir", output_dir)):
         if v is not None:
             d[k] = v
     return from_dict(d)
+
+
+def _set_value(text: str) -> Any:
+    """A ``--set`` value: JSON where it parses (numbers, true/false, lists, mappings), else
+    the text itself (``variant=no_gp``); the config's checks then judge it by its key."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -483,26 +483,20 @@ def trim_log(log: Path, update: int) -> None:
         write_text(log, "".join(keep))
 
 
-MODEL_FILES = {"giant": "giant", "no_gp": "giant_no_gp", "no_gnn": "giant_no_gnn",
-               DRL_NAV: "drl_nav"}
-
-
 def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
     """ONNX model, model card and learning curve of the trainer's current state in ``dest``."""
     cfg = trainer.cfg
     dest.mkdir(parents=True, exist_ok=True)
-    model = dest / f"{MODEL_FILES[cfg.variant]}.onnx"
+    task = trainer.env.task
+    model = dest / task.model_file
     export_onnx(trainer.model.cpu(), model)
     curve = plot_curves(out / "train_log.csv", dest / f"{model.stem}_learning_curve.png")
     rows = []
     if (out / "train_log.csv").exists():
         with (out / "train_log.csv").open() as f:
             rows = list(csv.DictReader(f))
-    extra = None
-    if trainer.env.drl is not None:
-        extra = {"DRL-Nav (config/drl_nav.yaml, as trained)": asdict(trainer.env.drl)}
     write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv,
-                     rows[-1] if rows else None, curve, extra)
+                     rows[-1] if rows else None, curve, task.card_sections() or None)
     print(f"giant_train: wrote {model}")
     return model
 

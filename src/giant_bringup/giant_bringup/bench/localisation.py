@@ -1,0 +1,132 @@
+"""``giant_bench localisation``: the whole stack with drifting odometry and an off-centre LiDAR.
+
+Every condition is ``giant_bringup`` over DDS (lockstep, ``EPISODES`` episodes of circle_eval
+with ``AGENTS`` robots from the DEVELOPMENT-split seed ``SEED``), differing only in
+``--param`` overrides:
+
+* ``baseline``: as shipped (odometry is the map pose, LiDAR at the centre);
+* ``drift_odom_only``: odometry drifts (sim ``odom_drift``), the nodes use odometry alone;
+* ``drift_amcl``: the same drift, sim publishes ``amcl_pose`` and the nodes correct their
+  odometry by it (``localisation.pose_topic: amcl_pose``);
+* ``mount_set``: the LiDAR sits at ``MOUNT`` (sim raycasts from there) and the nodes know it;
+* ``mount_unset``: the same LiDAR, the nodes assume it is at the centre.
+
+Figures per condition: success, collision and stuck rates and the mean / max true final
+distance to the goal. Long (minutes): not in giant_bench's default set. Writes
+``results/localisation/localisation.json`` stamped with CPU model, date and git commit:
+``python -m giant_bringup.bench.localisation`` (``--episodes``, ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from giant_common.atomic import write_text
+from giant_common.domain import claim_domain
+
+SCENARIO, AGENTS, SEED, EPISODES = "circle_eval", 5, 100000, 3
+MOUNT = (-0.15, 0.05, 0.3)          # m, m, rad: well off-centre, turned
+NODES = ("planner", "tracker", "local_nav")
+DRIFT = ["sim.odom_drift.enabled=true"]
+AMCL = ["sim.amcl_pose.enabled=true"] + [f"{n}.localisation.pose_topic=amcl_pose"
+                                         for n in NODES]
+SIM_MOUNT = [f"sim.lidar.mount_{k}={v}" for k, v in zip(("x", "y", "yaw"), MOUNT, strict=True)]
+NODE_MOUNT = [f"{n}.lidar.mount_{k}={v}" for n in ("tracker", "local_nav")
+              for k, v in zip(("x", "y", "yaw"), MOUNT, strict=True)]
+NODE_CENTRED = [f"{n}.lidar.mount_{k}=0.0" for n in ("tracker", "local_nav")
+                for k in ("x", "y", "yaw")]
+CONDITIONS = {
+    "baseline": [],
+    "drift_odom_only": DRIFT,
+    "drift_amcl": DRIFT + AMCL,
+    "mount_set": SIM_MOUNT + NODE_MOUNT,
+    "mount_unset": SIM_MOUNT + NODE_CENTRED,
+}
+
+
+def stamp() -> dict:
+    """CPU model, date and git commit of this measurement."""
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    repo = Path(__file__).resolve().parents[4]
+    try:
+        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], check=True,
+                                capture_output=True, text=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "-C", str(repo), "status", "--porcelain"],
+                                    capture_output=True, text=True).stdout.strip())
+    except (OSError, subprocess.CalledProcessError):
+        commit, dirty = "unknown", False
+    return {"cpu": cpu, "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
+            "git_commit": commit, "git_dirty": dirty}
+
+
+def condition(name: str, params: list[str], episodes: int, out: Path) -> dict:
+    """One giant_bringup run; its metrics and per-robot final goal distances."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim_domain()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    cmd = [str(Path(sys.executable).parent / "giant_bringup"), "--scenario", SCENARIO,
+           "--agents", str(AGENTS), "--seed", str(SEED), "--episodes", str(episodes),
+           "--clock", "lockstep", "--output", str(out), "--name", name]
+    for p in params:
+        cmd += ["--param", p]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1800)
+    path = out / f"{name}.json"
+    if not path.is_file():
+        return {"error": f"giant_bringup exit {r.returncode}: {r.stderr[-2000:]}"}
+    doc = json.loads(path.read_text())
+    dist = [rb["final_goal_distance_m"] for e in doc["episodes"]
+            for rb in e.get("robots_detail", []) if rb.get("final_goal_distance_m") is not None]
+    m = doc["metrics"]
+    return {"params": params, "exit_code": doc["exit_code"],
+            "success_rate": m.get("success_rate"), "collision_rate": m.get("collision_rate"),
+            "stuck_rate": m.get("stuck_rate"), "robots": m.get("robots"),
+            "final_goal_distance_mean_m": round(sum(dist) / len(dist), 4) if dist else None,
+            "final_goal_distance_max_m": round(max(dist), 4) if dist else None}
+
+
+def measure(episodes: int = EPISODES, names: list[str] | None = None) -> dict:
+    figures: dict = {"scenario": SCENARIO, "agents": AGENTS, "seed": SEED, "episodes": episodes,
+                     "clock": "lockstep", "mount": list(MOUNT), **stamp(), "conditions": {}}
+    with tempfile.TemporaryDirectory(prefix="giant_loc_") as tmp:
+        for name in names or list(CONDITIONS):
+            figures["conditions"][name] = condition(name, CONDITIONS[name], episodes, Path(tmp))
+    return figures
+
+
+def run() -> dict:
+    """The ``giant_bench`` section."""
+    return {"localisation": measure()}
+
+
+run.in_default = False     # minutes of DDS episodes: giant_bench runs it only when named
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--episodes", type=int, default=EPISODES)
+    ap.add_argument("--conditions", nargs="*", choices=list(CONDITIONS))
+    ap.add_argument("--out", default="results/localisation/localisation.json")
+    args = ap.parse_args(argv)
+    figures = measure(args.episodes, args.conditions)
+    text = json.dumps({"localisation": figures}, indent=2)
+    write_text(args.out, text + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
