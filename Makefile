@@ -36,8 +36,10 @@ demo: setup
 	$(VENV)/bin/giant_bringup --scenario circle_eval --agents 10 --clock lockstep --episodes 1 \
 	  --max-time 60 --model "" --output results/demo --name demo
 
+# Every default section; the stamped JSON (CPU, date, commit) is also written to BENCH_JSON.
+BENCH_JSON ?= results/bench/bench.json
 bench: setup
-	$(VENV)/bin/giant_bench
+	$(VENV)/bin/giant_bench --json $(BENCH_JSON)
 
 lint: setup
 	$(VENV)/bin/ruff check src tests

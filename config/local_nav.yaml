@@ -8,9 +8,9 @@ local_nav_node:
   ros__parameters:
     variant: giant            # giant | no_gp | no_gnn (the paper's full model and its ablations)
     model: ""                 # ONNX file; "" = the shipped share/giant_local_nav/models/<variant>
-    # robot_namespaces (string array, default empty) and num_robots select the robots served;
-    # see README. An empty list cannot be written here: ROS parameter files cannot type [].
-    num_robots: 0
+    # Which robots: robot_namespaces or num_robots (see README, giant_common.ros), deliberately
+    # not set here: a value in this block would override a `-p num_robots:=3` given after
+    # `--params-file config/robot.yaml`.
     neighbour_source: tracker  # tracker (tracker_node's tracked_clusters topic) | none
     stale_timeout_s: 0.5      # scan/odom older than this -> zero Twist
     batch_window_s: 0.01      # pending scans of several robots are batched for this long at most

@@ -4,11 +4,10 @@
 # truth, also declared by planner_node); obstacles are inflated by robot.radius + safety_margin.
 planner_node:
   ros__parameters:
-    # --- which robots (deployment) ---
-    # robot_namespaces (string array) is declared by the node with default [] because a ROS
-    # parameter file cannot hold an empty array; set it with -p "robot_namespaces:=[robot_0]".
-    # Empty and num_robots 0: serve one robot in the node's own namespace (relative topics).
-    num_robots: 0                # > 0 with empty robot_namespaces: serve robot_0..robot_{n-1}
+    # Which robots: robot_namespaces (string array) or num_robots (robot_0..robot_{n-1}), or
+    # neither under a namespace (-r __ns:=/robot_0: that one robot, relative topics). They are
+    # declared by every node (giant_common.ros) and deliberately not set here: a value in this
+    # block would override a `-p num_robots:=3` given after `--params-file config/robot.yaml`.
     map_topic: /map              # nav_msgs/OccupancyGrid, reliable + transient_local, depth 1
     frame_id: map                # global frame: goals must be in it, plans are published in it
     warn_throttle_s: 5.0         # s between repeated warnings for one robot and topic

@@ -11,9 +11,11 @@ giant_record:
 giant_topic:
   ros__parameters:
     queue_depth: 10            # echo / hz subscription depth
-    discovery_timeout_s: 3.5   # list / info: listen to discovery at most this long (Fast DDS
-                               # re-announces a participant every 3 s: a missed first one costs 3 s)
-    discovery_quiet_s: 0.5     # ... but answer once other nodes are known and nothing changed this long
+    discovery_min_s: 3.5       # list / info: listen to discovery at least this long (Fast DDS
+                               # announces every participant every 3 s; a newcomer is not always
+                               # answered at once) ...
+    discovery_quiet_s: 0.5     # ... and until nothing in the graph changed this long ...
+    discovery_timeout_s: 8.0   # ... but at most this long
     truncate_length: 128       # echo: longer arrays and strings are cut (ros2 topic echo's default)
     hz_window: 10000           # hz: intervals kept for the statistics
     hz_print_period_s: 1.0     # hz: seconds between printed lines

@@ -76,12 +76,12 @@ def digest(a: np.ndarray) -> str:
 def run_case(case: tuple, model_dir: Path) -> dict:
     """One case's results: records, summary and trajectory/status hashes."""
     from giant_experiments.evaluation.harness import EpisodeSpec, run_episode
-    from giant_experiments.evaluation.runner import build_policy
+    from giant_experiments.evaluation.methods import make_policy
 
     method, scenario, agents, seed, neighbours, max_time = case
     model = random_giant_model(model_dir) if method.startswith("giant") else None
     safety = SAFETY.get(method, False)
-    res = run_episode(build_policy(method, model, safety),
+    res = run_episode(make_policy(method, model, safety=safety),
                       EpisodeSpec(scenario, agents, seed, neighbours, "paper", max_time,
                                   safety=safety), record=True)
     rows = sorted({*range(0, len(res.trajectory), TRAJECTORY_STRIDE), len(res.trajectory) - 1})

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from giant_bringup.bench.e2e_latency import ScanEvent, robot_periods, summarise
+from giant_bringup.latency import ScanEvent, robot_periods, summarise
 
 MS = 1_000_000
 PERIOD = 100 * MS

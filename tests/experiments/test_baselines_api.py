@@ -137,6 +137,22 @@ def test_config_file_is_complete_and_checked(tmp_path):
     bad.write_text(yaml.safe_dump(doc))
     with pytest.raises(ConfigError, match="max_other"):
         load_baseline_config(bad)
+    del doc["/**"]["ros__parameters"]["ga3c_cadrl"]["max_other"]
+    for section, key, value, says in (
+            ("nh_orca", "min_tracking_error_m", 0.5, r"<= tracking_error_m \(0\.1\)"),
+            ("nh_orca", "polygon_samples", 2.5, r"an integer >= 8"),
+            ("ga3c_cadrl", "max_others", 20, r"an integer in \[0, 19\] \(the checkpoint"),
+            ("ga3c_cadrl", "sensing_horizon_m", float("nan"), r"a number > 0")):
+        good = doc["/**"]["ros__parameters"][section][key]
+        doc["/**"]["ros__parameters"][section][key] = value
+        bad.write_text(yaml.safe_dump(doc))
+        with pytest.raises(ConfigError, match=rf"parameter '{section}\.{key}' must be {says}"):
+            load_baseline_config(bad)
+        doc["/**"]["ros__parameters"][section][key] = good
+    del doc["/**"]["ros__parameters"]["nh_orca"]["disc_sides"]
+    bad.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=r"'nh_orca\.disc_sides' is missing"):
+        load_baseline_config(bad)
 
 
 def test_interface_and_baselines_never_import_rclpy_or_torch():

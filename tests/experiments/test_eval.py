@@ -398,8 +398,9 @@ def test_table_runner_resumes_an_interrupted_cell(tmp_path, tiny_table, monkeypa
     assert not list((tmp_path / "cells").glob("*.partial.json"))
     # the resumed cell equals one run in one go
     fresh, _ = _run_tiny(runner, tmp_path / "fresh", methods=("nh-orca",), gif=False)
-    strip = [{k: v for k, v in r.items() if k != "episode_records"} for r in rows]
-    assert strip == [{k: v for k, v in r.items() if k != "episode_records"} for r in fresh]
+    own = ("episode_records", "provenance")       # provenance: which runs, when
+    strip = [{k: v for k, v in r.items() if k not in own} for r in rows]
+    assert strip == [{k: v for k, v in r.items() if k not in own} for r in fresh]
 
 
 def test_run_jobs_on_two_workers_gives_the_same_results():

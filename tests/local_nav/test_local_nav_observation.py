@@ -22,8 +22,10 @@ from giant_local_nav.observation import (
     goal_features,
     input_names,
     neighbour_graph,
+    padded_paths,
     path_features,
     running_target,
+    running_targets,
     runtime_pad,
     to_local_polar,
     velocity_features,
@@ -156,6 +158,38 @@ def test_path_window_zero_is_the_papers_rule() -> None:
     assert got.index.tolist() == running_target(paths, poses, 5).index.tolist()
     with pytest.raises(Exception, match="path_window"):
         PathProgress(2, -1)
+
+
+def _targets_by_loop(paths, positions, horizon):
+    """Eq. 3 robot by robot: path[argmin_k |path[k] - p| + H] clamped; NaN without a path."""
+    out = np.full((len(paths), 2), np.nan)
+    for i, path in enumerate(paths):
+        if len(path):
+            k = min(range(len(path)), key=lambda j: math.dist(path[j], positions[i]))
+            out[i] = path[min(k + horizon, len(path) - 1)]
+    return out
+
+
+def test_running_targets_of_a_fleet_match_the_rule_robot_by_robot() -> None:
+    rng = np.random.default_rng(11)
+    paths = [rng.uniform(-4, 4, (int(k), 2)) for k in rng.integers(1, 30, 12)]
+    paths[3] = np.zeros((0, 2))                        # no path: no target
+    poses = np.column_stack([rng.uniform(-4, 4, (12, 2)), rng.uniform(-3, 3, 12)])
+    want = _targets_by_loop(paths, poses[:, :2], 5)
+    np.testing.assert_array_equal(running_targets(paths, poses, 5), want)
+    np.testing.assert_array_equal(running_targets(padded_paths(paths), poses[:, :2], 5), want)
+    assert np.isnan(want[3]).all() and not np.isnan(np.delete(want, 3, 0)).any()
+    prog = PathProgress(12, 0)                        # window 0: the same memoryless rule
+    np.testing.assert_array_equal(running_targets(paths, poses, 5, prog), want)
+
+
+def test_the_policy_api_and_the_harness_use_the_one_running_target() -> None:
+    from giant_experiments.evaluation import harness
+
+    from giant_local_nav import policy_api
+
+    assert policy_api.running_targets is running_targets
+    assert harness.running_targets is running_targets and harness.padded_paths is padded_paths
 
 
 def test_path_features_at_known_pose() -> None:
@@ -362,6 +396,19 @@ def test_disc_neighbours_closest_points() -> None:
     np.testing.assert_allclose(v[0, 0], [[0.0, 0.2], [0.3, 0.3]])
     np.testing.assert_array_equal(valid[0, 0], [True, False])        # robot 2 has left
     np.testing.assert_allclose(pts[0, 1, 0], [0.2, 0.0])             # robot 1 sees robot 0
+
+
+def test_perceived_neighbours_without_noise_are_the_disc_neighbours() -> None:
+    from giant_local_nav.policy_api import perceived_neighbours
+
+    rng = np.random.default_rng(5)
+    pos, vel = rng.uniform(-3, 3, (7, 2)), rng.uniform(-1, 1, (7, 2))
+    pts, v, _ = disc_neighbours(pos[None], vel[None], 0.2)
+    rows = perceived_neighbours(pos, vel, radius=0.2)
+    for i in range(7):
+        np.testing.assert_array_equal(rows[i], np.column_stack([pts[0, i], v[0, i]]))
+        d = np.hypot(*(rows[i][:, :2] - np.delete(pos, i, 0)).T)   # on each disc's rim
+        np.testing.assert_allclose(d, 0.2, atol=1e-12)
 
 
 # --------------------------------------------------------------------------- assembly

@@ -290,6 +290,45 @@ def test_controller_drives_all_ready_robots_in_one_call() -> None:
     assert policy.calls[0]["mask"].sum() == 0
 
 
+def test_from_params_configures_the_navigator_from_local_nav_yaml() -> None:
+    from dataclasses import replace
+
+    from giant_local_nav.params import local_nav_params
+
+    lp = local_nav_params()
+    robot = replace(shared_params().robot, v_max=0.5, w_max=1.25)
+    nav = LocalNavigator.from_params(lp, 2, FakePolicy(), CFG, robot=robot, goal_tolerance=0.3)
+    assert (nav.n, nav.variant) == (2, lp.variant)
+    assert nav.goal_tolerance == pytest.approx(0.3 - lp.arrival_margin_m)
+    assert (nav.stale_timeout, nav.goal_hysteresis, nav.plan_goal_tolerance,
+            nav.max_plan_distance, nav.max_nan_fraction) == (
+        lp.stale_timeout_s, lp.goal_hysteresis_m, lp.plan_goal_tolerance_m,
+        lp.max_plan_distance_m, lp.max_nan_fraction)
+    assert (nav.v_max, nav.w_max) == (0.5, 1.25)
+    assert nav.use_neighbours == (lp.neighbour_source == "tracker")
+    alone = LocalNavigator.from_params(replace(lp, neighbour_source="none"), 1, FakePolicy(),
+                                       CFG, "no_gp", robot=robot, goal_tolerance=0.3)
+    assert alone.variant == "no_gp" and not alone.use_neighbours
+    with pytest.raises(ValueError, match="arrival_margin_m"):
+        LocalNavigator.from_params(lp, 1, FakePolicy(), CFG, robot=robot,
+                                   goal_tolerance=lp.arrival_margin_m)
+
+
+def test_the_node_and_the_evaluation_build_the_navigator_alike() -> None:
+    """Both call ``LocalNavigator.from_params`` and neither the constructor: the evaluation
+    measures the gating the node applies, by construction."""
+    import ast
+    from pathlib import Path
+
+    src = Path(__file__).resolve().parents[2] / "src"
+    for path in (src / "giant_local_nav/giant_local_nav/node.py",
+                 src / "giant_experiments/giant_experiments/evaluation/giant_policy.py"):
+        calls = [ast.unparse(n.func) for n in ast.walk(ast.parse(path.read_text()))
+                 if isinstance(n, ast.Call)]
+        assert calls.count("LocalNavigator.from_params") == 1, path
+        assert "LocalNavigator" not in calls, path
+
+
 def test_controller_stops_without_goal_or_plan() -> None:
     a0, inc = -math.pi, 2 * math.pi / CFG.beams
     nav = LocalNavigator(1, FakePolicy(), CFG, "giant", goal_tolerance=0.2, stale_timeout_s=0.5)

@@ -8,6 +8,7 @@ import subprocess
 
 import pytest
 import yaml
+from giant_common.config import param_names
 from giant_planner.errors import ConfigError
 from giant_planner.params import (
     NodeSettings,
@@ -31,8 +32,8 @@ def test_defaults_come_from_the_yaml_files():
     assert p.inflation_radius == pytest.approx(p.robot_radius + p.safety_margin)
     d = node_defaults()
     assert d["robot.radius"] == robot["robot"]["radius"] and d["grid.unknown"] == "obstacle"
-    assert set(PlannerParams.ROS_NAMES.values()) <= set(d)
-    assert set(NodeSettings.ROS_NAMES.values()) <= set(d)
+    assert set(param_names(PlannerParams)) | set(param_names(NodeSettings)) == set(d)
+    assert "num_robots" not in d       # giant_common.ros declares it (README order, -p wins)
 
 
 def test_config_dir_follows_env(tmp_path, monkeypatch):
@@ -46,7 +47,8 @@ def test_config_dir_follows_env(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize(("change", "words"), [
-    ({"unknown": "maybe"}, "grid.unknown = 'maybe': must be one of ['obstacle', 'free']"),
+    ({"unknown": "maybe"},
+     "parameter 'grid.unknown' must be one of ['obstacle', 'free'], got 'maybe'"),
     ({"free_threshold": 70}, "grid.occupied_threshold"),
     ({"safety_margin": -0.1}, "inflation.safety_margin"),
     ({"path_spacing": 0.0}, "path.spacing"),
@@ -61,11 +63,12 @@ def test_bad_values_name_the_parameter(change, words):
 def test_from_ros_type_errors_name_the_parameter():
     values = node_defaults()
     values["path.shortcut"] = "yes"
-    with pytest.raises(ConfigError, match="path.shortcut = 'yes': must be true or false"):
+    with pytest.raises(ConfigError,
+                       match="parameter 'path.shortcut' must be true or false, got 'yes'"):
         PlannerParams.from_ros(values)
     values = node_defaults()
     del values["search.snap_tolerance"]
-    with pytest.raises(ConfigError, match="search.snap_tolerance' is missing"):
+    with pytest.raises(ConfigError, match="parameter 'search.snap_tolerance' is missing"):
         PlannerParams.from_ros(values)
     values = node_defaults()
     values["inflation.safety_margin"] = 0      # an int where a float is declared: accepted
@@ -76,7 +79,8 @@ def test_node_exits_with_clear_message_on_bad_parameter():
     out = subprocess.run([executable("planner_node"), "--ros-args", "-p", "grid.unknown:=maybe"],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
-    assert "grid.unknown = 'maybe'" in out.stderr and "obstacle" in out.stderr
+    assert "parameter 'grid.unknown'" in out.stderr and "obstacle" in out.stderr
+    assert "Traceback" not in out.stderr
 
 
 def test_core_imports_neither_rclpy_nor_giant_sim():

@@ -213,7 +213,7 @@ def test_collision_shield_holds_a_robot_at_a_wall(model_path, tmp_path) -> None:
 
 def test_missing_model_fails_at_start_up(tmp_path) -> None:
     log = tmp_path / "missing.log"
-    with node_process("local_nav_node", "--ros-args", "-p",
+    with node_process("local_nav_node", "--ros-args", "-p", "num_robots:=1", "-p",
                       f"model:={tmp_path / 'nope.onnx'}", log=log) as proc:
         rc = proc.wait(timeout=30)
     text = log.read_text()
@@ -224,7 +224,7 @@ def test_missing_model_fails_at_start_up(tmp_path) -> None:
 def test_mismatched_model_fails_at_start_up(model_path, tmp_path) -> None:
     log = tmp_path / "mismatch.log"
     with node_process("local_nav_node", "--ros-args", "-p", f"model:={model_path}",
-                      "-p", "variant:=no_gp", log=log) as proc:
+                      "-p", "num_robots:=1", "-p", "variant:=no_gp", log=log) as proc:
         rc = proc.wait(timeout=30)
     text = log.read_text()
     assert rc == 2, text

@@ -179,19 +179,19 @@ def test_planner_node_single_namespaced_robot(tmp_path):
 
 
 def test_robot_namespace_resolution():
-    from giant_planner.errors import ConfigError
-    from giant_planner.node import robot_namespaces
+    from giant_common.config import ConfigError
+    from giant_common.ros import served_namespaces
     from giant_planner.replan import distance_to_path
 
-    assert robot_namespaces([], 0) == [""]
-    assert robot_namespaces([], 3) == ["robot_0", "robot_1", "robot_2"]
-    assert robot_namespaces(["/robot_7/"], 3) == ["robot_7"]        # the list wins
+    assert served_namespaces([], 0, "/robot_0") == [""]          # its own namespace
+    assert served_namespaces([], 3) == ["robot_0", "robot_1", "robot_2"]
+    assert served_namespaces(["/robot_7/"], 3) == ["robot_7"]    # the list wins
     for bad, words in (("robot_0", "string array"), (["a b"], "ROS name"),
-                       (["r", "r"], "unique")):
+                       (["r", "r"], "unique"), ([], "no robot to serve")):
         with pytest.raises(ConfigError, match=words):
-            robot_namespaces(bad, 0)
+            served_namespaces(bad, 0)
     with pytest.raises(ConfigError, match="num_robots"):
-        robot_namespaces([], -1)
+        served_namespaces([], -1)
     pts = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
     assert distance_to_path((1.0, 0.5), pts) == pytest.approx(0.5)
     assert distance_to_path((3.0, 3.0), pts) == pytest.approx(math.hypot(1.0, 1.0))

@@ -46,8 +46,9 @@ class TopicToolParams:
     """``giant_topic`` settings (config/record.yaml)."""
 
     queue_depth: int
-    discovery_timeout_s: float
+    discovery_min_s: float
     discovery_quiet_s: float
+    discovery_timeout_s: float
     truncate_length: int
     hz_window: int
     hz_print_period_s: float
@@ -68,6 +69,15 @@ def record_params() -> RecordParams:
 
 def topic_tool_params() -> TopicToolParams:
     return _block("giant_topic", TopicToolParams)
+
+
+def graph_snapshot(node: Node) -> tuple:
+    """What ``ros2 topic list`` / ``info`` can report, as one comparable value: the node
+    names, the topics with their types and each topic's publisher and subscriber counts."""
+    topics = sorted((name, tuple(types)) for name, types in node.get_topic_names_and_types())
+    return (tuple(sorted(node.get_node_names_and_namespaces())),
+            tuple((name, types, node.count_publishers(name), node.count_subscribers(name))
+                  for name, types in topics))
 
 
 def absolute(topic: str) -> str:

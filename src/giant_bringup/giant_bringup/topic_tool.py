@@ -5,8 +5,9 @@
 ``ros2 topic`` namesakes (same output format), so what a user learns here carries over to a
 full ROS install where ``ros2 topic echo /robot_0/cmd_vel`` works the same. The subscription
 QoS follows the publishers (best effort for a sensor-data scan, transient local for /map).
-Without the ros2 daemon, ``list`` and ``info`` first listen to discovery until the graph
-has settled (config/record.yaml); ``echo`` and ``hz`` wait for the topic to appear.
+``list`` and ``info`` first listen to discovery until the graph has settled (see
+:func:`_listen`, config/record.yaml), so that they answer as ``ros2 topic`` does with its
+daemon; ``echo`` and ``hz`` wait for the topic to appear.
 """
 
 from __future__ import annotations
@@ -19,7 +20,13 @@ from collections import deque
 
 from giant_bringup.msg_yaml import field_of, to_yaml
 from giant_bringup.msgdefs import MessageTypeError, import_type
-from giant_bringup.ros_graph import TopicToolParams, absolute, adapted_qos, topic_tool_params
+from giant_bringup.ros_graph import (
+    TopicToolParams,
+    absolute,
+    adapted_qos,
+    graph_snapshot,
+    topic_tool_params,
+)
 
 
 class ToolError(RuntimeError):
@@ -38,22 +45,26 @@ def _node(name: str):
 
 
 def _listen(node, executor, p: TopicToolParams, seconds: float | None = None) -> None:
-    """Listen to discovery: ``seconds`` if given, else until the graph is settled.
+    """Listen to discovery: ``seconds`` if given, else until the graph has settled.
 
-    Settled: another node is known and the topic list has not changed for
-    ``discovery_quiet_s`` (at most ``discovery_timeout_s``). Without the ros2 daemon every
-    invocation has to discover the graph afresh.
+    No DDS event says that discovery is complete, and the answer must be the one the ros2
+    daemon gives, which has been listening all along. Fast DDS announces every participant
+    every 3 s, and a newcomer is not always answered at once (on a loaded host the first
+    word from a running participant came up to 3.2 s late), so the graph counts as settled
+    once the tool has listened ``discovery_min_s`` -- every participant that was up has been
+    heard -- and nothing in it (node names, topics, types, endpoint counts) has changed for
+    ``discovery_quiet_s``: a participant's endpoints and node names follow its announcement.
+    ``discovery_timeout_s`` bounds a graph that never stops changing.
     """
     start = time.monotonic()
     end = start + (seconds if seconds is not None else p.discovery_timeout_s)
     seen, changed = None, start
     while (now := time.monotonic()) < end:
         if seconds is None:
-            topics = sorted(node.get_topic_names_and_types())
-            if topics != seen:
-                seen, changed = topics, now
-            others = [n for n in node.get_node_names() if n != node.get_name()]
-            if others and now - changed >= p.discovery_quiet_s:
+            snapshot = graph_snapshot(node)
+            if snapshot != seen:
+                seen, changed = snapshot, now
+            elif now - start >= p.discovery_min_s and now - changed >= p.discovery_quiet_s:
                 return
         executor.spin_once(timeout_sec=min(0.05, max(end - now, 0.0)))
 
@@ -72,12 +83,21 @@ def _subscription_qos(node, executor, topic: str, depth: int, timeout: float | N
         executor.spin_once(timeout_sec=0.1)
 
 
+def _visible(node, include_hidden: bool) -> list[tuple[str, list[str]]]:
+    """The graph's topics, sorted, without the hidden ones (a ``_`` name part) unless asked."""
+    from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+
+    return sorted((name, types) for name, types in node.get_topic_names_and_types()
+                  if include_hidden or not topic_or_service_is_hidden(name))
+
+
 def cmd_list(args, p: TopicToolParams) -> int:
     node, executor = _node("giant_topic_list")
     _listen(node, executor, p, args.spin_time)
-    topics = sorted(node.get_topic_names_and_types())
+    topics = _visible(node, args.include_hidden_topics)
     if args.count_topics:
         print(len(topics))
+        return 0
     for name, types in topics:
         print(f"{name} [{', '.join(types)}]" if args.show_types else name)
     return 0
@@ -87,21 +107,19 @@ def cmd_info(args, p: TopicToolParams) -> int:
     node, executor = _node("giant_topic_info")
     topic = absolute(args.topic)
     _listen(node, executor, p)
-    types = dict(node.get_topic_names_and_types()).get(topic)
+    types = dict(_visible(node, include_hidden=True)).get(topic)
     if not types:
         raise ToolError(f"Unknown topic '{topic}'")
-    pubs, subs = node.get_publishers_info_by_topic(topic), node.get_subscriptions_info_by_topic(
-        topic)
-    print(f"Type: {', '.join(types)}\n")
-    for label, infos in (("Publisher", pubs), ("Subscription", subs)):
-        print(f"{label} count: {len(infos)}\n")
-        if args.verbose:
-            for i in infos:
-                q = i.qos_profile
-                print(f"Node name: {i.node_name}\nNode namespace: {i.node_namespace}\n"
-                      f"Topic type: {i.topic_type}\nEndpoint type: {i.endpoint_type.name}\n"
-                      f"QoS profile:\n  Reliability: {q.reliability.name}\n"
-                      f"  Durability: {q.durability.name}\n")
+    end = "\n\n" if args.verbose else "\n"     # ros2 topic info's layout
+    print(f"Type: {types[0] if len(types) == 1 else types}", end=end)
+    print(f"Publisher count: {node.count_publishers(topic)}", end=end)
+    if args.verbose:
+        for info in node.get_publishers_info_by_topic(topic):
+            print(info, end=end)
+    print(f"Subscription count: {node.count_subscribers(topic)}", end=end)
+    if args.verbose:
+        for info in node.get_subscriptions_info_by_topic(topic):
+            print(info, end=end)
     return 0
 
 
@@ -188,7 +206,10 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="verb", required=True)
     ls = sub.add_parser("list", help="topics in the graph")
     ls.add_argument("-t", "--show-types", action="store_true", help="also print each type")
-    ls.add_argument("-c", "--count-topics", action="store_true", help="print the count first")
+    ls.add_argument("-c", "--count-topics", action="store_true",
+                    help="print only the number of topics")
+    ls.add_argument("--include-hidden-topics", action="store_true",
+                    help="also list hidden topics (a name part starting with '_')")
     ls.add_argument("--spin-time", type=_positive(float), help="seconds of discovery first")
     info = sub.add_parser("info", help="type, publishers and subscribers of a topic")
     info.add_argument("topic")

@@ -141,8 +141,8 @@ def in_range(lo: float | None = None, hi: float | None = None, *, lo_open: bool 
 POSITIVE = in_range(0.0, lo_open=True)
 NON_NEGATIVE = in_range(0.0)
 FINITE = Check("finite", math.isfinite, numeric=True)
-FINITE_POSITIVE = Check("finite and > 0", lambda v: math.isfinite(v) and v > 0.0, numeric=True)
-FINITE_NON_NEGATIVE = Check("finite and >= 0", lambda v: math.isfinite(v) and v >= 0.0,
+FINITE_POSITIVE = Check("> 0 (finite)", lambda v: math.isfinite(v) and v > 0.0, numeric=True)
+FINITE_NON_NEGATIVE = Check(">= 0 (finite)", lambda v: math.isfinite(v) and v >= 0.0,
                             numeric=True)
 
 
@@ -218,7 +218,7 @@ def _type_words(hint: Any) -> str:
     return getattr(hint, "__name__", str(hint))
 
 
-class _Bad(Exception):
+class _NotCoercibleError(Exception):
     pass
 
 
@@ -229,7 +229,9 @@ def _coerce(value: Any, hint: Any) -> Any:
         if isinstance(value, bool):
             return value
     elif hint is int:
-        if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        if isinstance(value, bool):
+            raise _NotCoercibleError
+        if isinstance(value, numbers.Integral):
             return int(value)
         if isinstance(value, numbers.Real) and math.isfinite(value) and value == int(value):
             return int(value)
@@ -249,19 +251,19 @@ def _coerce(value: Any, hint: Any) -> Any:
                 continue
             try:
                 return _coerce(value, a)
-            except _Bad:
+            except _NotCoercibleError:
                 pass
-    elif origin in (tuple, list):
-        if not isinstance(value, str | bytes | Mapping) and hasattr(value, "__iter__"):
-            items = list(value)
-            if origin is tuple and args and args[-1] is not Ellipsis:
-                if len(items) != len(args):
-                    raise _Bad
-                out = [_coerce(v, a) for v, a in zip(items, args, strict=True)]
-            else:
-                out = [_coerce(v, args[0]) for v in items] if args else items
-            return tuple(out) if origin is tuple else out
-    raise _Bad
+    elif origin in (tuple, list) and (not isinstance(value, str | bytes | Mapping)
+                                      and hasattr(value, "__iter__")):
+        items = list(value)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(items) != len(args):
+                raise _NotCoercibleError
+            out = [_coerce(v, a) for v, a in zip(items, args, strict=True)]
+        else:
+            out = [_coerce(v, args[0]) for v in items] if args else items
+        return tuple(out) if origin is tuple else out
+    raise _NotCoercibleError
 
 
 def coerce(name: str, value: Any, hint: Any, check: Check | None = None, note: str = "",
@@ -273,7 +275,7 @@ def coerce(name: str, value: Any, hint: Any, check: Check | None = None, note: s
         accepted += f" ({note})"
     try:
         out = _coerce(value, hint)
-    except _Bad:
+    except _NotCoercibleError:
         fail(name, accepted, value, source)
     if check is not None and not (out is None or check.ok(out)):
         fail(name, accepted, value, source)

@@ -12,7 +12,6 @@ not localised, which the nodes already treat as a malformed input: warn, stop th
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -22,14 +21,10 @@ from giant_common.config import from_params
 from giant_common.lidar_mount import LidarMount
 from giant_common.localisation import Fix, LocalisationParams, MapLocaliser, State
 from giant_common.robot import LidarParams, shared_params
+from giant_common.ros import yaw_of
 
 MAP_FRAME = "map"
 _MOUNT = ("lidar.mount_x", "lidar.mount_y", "lidar.mount_yaw")
-
-
-def yaw_of(q) -> float:
-    """Heading of a geometry_msgs Quaternion (rotation about z)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def planar_pose(pose, field: str) -> np.ndarray:

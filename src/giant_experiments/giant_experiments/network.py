@@ -63,7 +63,7 @@ class MaxPool2x(nn.Module):
     """Max-pool by 2 along the beams, as 2-D pooling of a (B, C, 1, L) view.
 
     Identical to ``nn.MaxPool1d(2)``; exported this way because onnxruntime's 2-D pooling
-    kernel is markedly faster than its 1-D one (the pools were a fifth of inference time).
+    kernel is faster than its 1-D one.
     """
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -108,9 +108,8 @@ class LidarEncoder(nn.Module):
         up to float rounding: the first convolution as one matrix product of the gathered
         input patches (im2col; the circular wrap is in ``_patches``), whose (B, L, C)
         result is already a channels-last (B, C, 1, L) view; then 2-D pooling and the second
-        convolution on channels-last tensors. Measured on the training minibatch: the
-        encoder's forward + backward about 30 % faster than the 1-D layers (1-D and NCL 2-D
-        max-pooling and a one-channel convolution are slow in oneDNN)."""
+        convolution on channels-last tensors, because 1-D and NCL 2-D max-pooling and a
+        one-channel convolution are slow in oneDNN."""
         conv1, conv2 = self.conv[0], self.conv[3]
         b, length = frames.shape[0], self._patches.shape[0] // self._taps
         patches = frames.reshape(b, -1)[:, self._patches].view(b * length, self._taps)

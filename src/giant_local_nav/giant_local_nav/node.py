@@ -15,53 +15,52 @@ and a message naming the expected inputs; at run time every failure makes robots
 
 from __future__ import annotations
 
-import contextlib
-import math
 import sys
 import time
 from dataclasses import replace
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, Twist
-from giant_common.executor import spin
 from giant_common.lidar_beams import beam_layout
 from giant_common.lidar_mount import scan_about_centre
 from giant_common.robot import shared_params
+from giant_common.ros import (
+    declare_parameters,
+    declare_robots,
+    latched_qos,
+    run,
+    sensor_qos,
+    topic,
+    yaw_of,
+)
 from giant_common.ros_localisation import localisation_setup
 from giant_common.throttle import Throttle
 from giant_planner.params import node_defaults as planner_defaults
 from nav_msgs.msg import Odometry, Path
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 
-from giant_common.config import ConfigError
+from giant_common.config import from_params, to_params, with_overrides
 from giant_local_nav import diagnostics
 from giant_local_nav.controller import ERRORS, LocalNavigator, Status
 from giant_local_nav.lockstep import InputSync
 from giant_local_nav.models import ModelError, resolve_model
 from giant_local_nav.observation import ObservationConfig
 from giant_local_nav.onnx_policy import OnnxPolicy, expected_signature
-from giant_local_nav.params import NODE_NAME, from_block, local_nav_params
+from giant_local_nav.params import NODE_NAME, LocalNavParams, local_nav_params
 from giant_local_nav.safety import SafetyLayer
 from giant_local_nav.validation import check_frame, check_quaternion
 
-_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+_LATCHED = latched_qos()
+# robot.yaml's constants the node declares too (a robot may differ from the fleet's file)
+ROBOT_CONSTANTS = ("robot.radius", "robot.v_max", "robot.w_max", "lidar.beams", "lidar.fov_deg",
+                   "lidar.range_max", "lidar.frames", "episode.path_horizon",
+                   "episode.path_window", "episode.goal_tolerance")
 _STALE = (Status.STALE_SCAN, Status.STALE_ODOM, Status.STALE_NEIGHBOURS)
 _INPUT_OF_TOPIC = {"scan": "scan", "odom": "odom", "plan": "plan", "goal_pose": "goal",
                    "tracked_clusters": "neighbours"}
-
-
-def yaw_of(q) -> float:
-    """Heading of a geometry_msgs Quaternion (rotation about z)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def cloud_to_neighbours(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
@@ -103,67 +102,35 @@ class LocalNavNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        lp, sp = local_nav_params(), shared_params()
-        p = self._declare({
-            "variant": lp.variant, "model": lp.model, "num_robots": lp.num_robots,
-            "neighbour_source": lp.neighbour_source, "stale_timeout_s": lp.stale_timeout_s,
-            "batch_window_s": lp.batch_window_s, "onnx_threads": lp.onnx_threads,
-            "arrival_margin_m": lp.arrival_margin_m, "goal_hysteresis_m": lp.goal_hysteresis_m,
-            "plan_goal_tolerance_m": lp.plan_goal_tolerance_m,
-            "max_plan_distance_m": lp.max_plan_distance_m,
-            "max_nan_fraction": lp.max_nan_fraction, "warn_throttle_s": lp.warn_throttle_s,
-            "sync_inputs": lp.sync_inputs, "sync_timeout_s": lp.sync_timeout_s,
-            "diagnostics_period_s": lp.diagnostics_period_s,
-            "safety.enabled": lp.safety, "safety.shield_margin_m": lp.shield_margin_m,
-            "safety.shield_horizon_s": lp.shield_horizon_s,
-            "safety.shield_previous_scan": lp.shield_previous_scan,
-            "safety.shield_edge_extension_m": lp.shield_edge_extension_m,
-            "recovery.patience_s": list(lp.patience_s),
-            "recovery.retreat_speed": lp.retreat_speed, "recovery.retreat_s": lp.retreat_s,
-            "recovery.wait_s": list(lp.wait_s), "recovery.progress_s": lp.progress_s,
-            "recovery.progress_radius_m": lp.progress_radius_m, "recovery.seed": lp.seed,
+        sp = shared_params()
+        p = declare_parameters(self, {
+            **to_params(local_nav_params()),
             "frame_id": planner_defaults()["frame_id"],
-            "observation.goal_distance_clip": lp.goal_distance_clip,
-            "observation.max_neighbours": lp.max_neighbours,
-            "robot.radius": sp.robot.radius,
-            "robot.v_max": sp.robot.v_max, "robot.w_max": sp.robot.w_max,
-            "lidar.beams": sp.lidar.beams, "lidar.fov_deg": sp.lidar.fov_deg,
-            "lidar.range_max": sp.lidar.range_max, "lidar.frames": sp.lidar.frames,
-            "episode.path_horizon": sp.episode.path_horizon,
-            "episode.path_window": sp.episode.path_window,
-            "episode.goal_tolerance": sp.episode.goal_tolerance,
-        })
-        self.declare_parameter("robot_namespaces", Parameter.Type.STRING_ARRAY)
-        try:
-            namespaces = list(self.get_parameter("robot_namespaces").value or [])
-        except ParameterUninitializedException:  # not set: an empty list has no ROS type
-            namespaces = []
-        lp = from_block({k: v for k, v in p.items()
-                         if not k.startswith(("robot.", "lidar.", "episode."))},
-                        f"{NODE_NAME} parameters")
+            **{k: v for k, v in to_params(sp).items() if k in ROBOT_CONSTANTS}})
+        source = f"{NODE_NAME} parameters"
+        lp = from_params(LocalNavParams, p, source, unknown="ignore")
+        sp = with_overrides(sp, {k: p[k] for k in ROBOT_CONSTANTS}, source)
+        namespaces = declare_robots(self)
         cfg = ObservationConfig(
-            beams=p["lidar.beams"], fov_deg=p["lidar.fov_deg"], range_max=p["lidar.range_max"],
-            frames=p["lidar.frames"], horizon=p["episode.path_horizon"],
+            beams=sp.lidar.beams, fov_deg=sp.lidar.fov_deg, range_max=sp.lidar.range_max,
+            frames=sp.lidar.frames, horizon=sp.episode.path_horizon,
             goal_distance_clip=lp.goal_distance_clip, max_neighbours=lp.max_neighbours,
-            v_max=p["robot.v_max"], w_max=p["robot.w_max"],
-            path_window=p["episode.path_window"])
+            v_max=sp.robot.v_max, w_max=sp.robot.w_max, path_window=sp.episode.path_window)
         try:
             path = resolve_model(lp.model, lp.variant)
         except ModelError as e:
             raise ModelError(f"{e}; a {lp.variant!r} model must have "
                              f"{expected_signature(cfg, lp.variant)}") from e
         self.policy = OnnxPolicy(path, cfg, lp.variant, threads=lp.onnx_threads)
-        if not namespaces and lp.num_robots > 0:
-            namespaces = [f"robot_{i}" for i in range(lp.num_robots)]
-        self.namespaces = [ns.strip("/") for ns in namespaces] or [""]
+        self.namespaces = namespaces
         n = len(self.namespaces)
         self.nav = LocalNavigator.from_params(   # as the evaluation builds it (giant_policy)
             lp, n, self.policy, cfg, robot=replace(
-                sp.robot, radius=p["robot.radius"], v_max=cfg.v_max, w_max=cfg.w_max),
-            goal_tolerance=p["episode.goal_tolerance"])
+                sp.robot, v_max=cfg.v_max, w_max=cfg.w_max),
+            goal_tolerance=sp.episode.goal_tolerance)
         # after the policy, on the navigator's resampled scans (the model's beam layout)
         self.safety = SafetyLayer.from_params(
-            lp, n, radius=p["robot.radius"], w_max=cfg.w_max, lidar=cfg.lidar,
+            lp, n, radius=sp.robot.radius, w_max=cfg.w_max, lidar=cfg.lidar,
             names=[self._name(i).strip("/") for i in range(n)])
         self.frame_id = str(p["frame_id"])      # goals and plans must be in it (the planner's)
         self.odom_frames = [""] * n             # tracked_clusters must be in the odometry's
@@ -200,24 +167,18 @@ class LocalNavNode(Node):
     # ---------------------------------------------------------------- helpers
     def _connect(self, i: int, ns: str):
         """Subscriptions of robot ``i``; returns its cmd_vel publisher."""
-        def topic(name: str) -> str:
-            return f"/{ns}/{name}" if ns else name
-
         def sub(msg_type, name: str, handler, qos) -> None:
             self.subs[i][name] = self.create_subscription(
-                msg_type, topic(name), lambda m: self._guard(handler, i, m, name), qos)
+                msg_type, topic(ns, name), lambda m: self._guard(handler, i, m, name), qos)
 
         self.locs[i] = self.localisation.robot(self, topic, self._name(i), self._warn)
-        sub(LaserScan, "scan", self._on_scan, qos_profile_sensor_data)
+        sub(LaserScan, "scan", self._on_scan, sensor_qos())
         sub(Odometry, "odom", self._on_odom, 10)
         sub(Path, "plan", self._on_plan, _LATCHED)
         sub(PoseStamped, "goal_pose", self._on_goal, _LATCHED)
         if self.nav.use_neighbours:
             sub(PointCloud2, "tracked_clusters", self._on_clusters, 10)
-        return self.create_publisher(Twist, topic("cmd_vel"), 10)
-
-    def _declare(self, defaults: dict) -> dict:
-        return {k: self.declare_parameter(k, v).value for k, v in defaults.items()}
+        return self.create_publisher(Twist, topic(ns, "cmd_vel"), 10)
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -406,24 +367,10 @@ class LocalNavNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``local_nav_node``: exit 2 on a configuration or model error."""
-    rclpy.init(args=args)
-    try:
-        node = LocalNavNode()
-    except (ModelError, ConfigError, ValueError) as e:
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(e))
-        rclpy.try_shutdown()
-        return 2
-    try:
-        spin(node)      # EventsExecutor: half the CPU per control cycle (giant_common.executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        with contextlib.suppress(Exception):  # the context may already be shut down
-            node.stop_all()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point of ``local_nav_node``: exit 2 on a configuration or model error, and every
+    robot sent a zero Twist on the way out (do not leave bases driving)."""
+    return run(LocalNavNode, NODE_NAME, args, errors=(ModelError, ValueError),
+               on_exit=LocalNavNode.stop_all)
 
 
 if __name__ == "__main__":

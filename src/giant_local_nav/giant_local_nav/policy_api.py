@@ -154,7 +154,10 @@ class Policy(Protocol):
     context with ``params_for(policy, params)`` (or ``robot_params_for`` alone).
     Optional attribute ``uses_neighbours`` (bool, default True): False tells a runner that
     ``StepInput.neighbours`` is ignored, so it may skip computing them (the evaluation
-    harness then runs no trackers and passes empty lists).
+    harness then runs no trackers and passes empty lists). Optional attribute ``halted``
+    ((N,) bool, set by ``act``): robots the method stopped on purpose this step (no plan, a
+    missing input, at the goal); the safety layer (``safety.SafePolicy``) leaves them
+    stopped instead of treating them as blocked.
     """
 
     name: str

@@ -10,6 +10,10 @@ from __future__ import annotations
 
 from enum import IntEnum
 
+from giant_common.config import ConfigError
+
+__all__ = ["ConfigError", "MapError", "PlanErrorCode", "PlanningError"]
+
 
 class PlanErrorCode(IntEnum):
     """Why no plan was produced (values as in Nav2's ComputePathToPose)."""
@@ -35,6 +39,3 @@ class PlanningError(RuntimeError):
 class MapError(ValueError):
     """A map that cannot be used (wrong size, bad resolution, ...); the text names the field."""
 
-
-class ConfigError(ValueError):
-    """A planner parameter is missing or out of range; the text names it and the accepted values."""

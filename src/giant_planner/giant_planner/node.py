@@ -20,63 +20,34 @@ map-pose topic (AMCL's ``amcl_pose``): then they are corrected by it as tf's map
 from __future__ import annotations
 
 import math
-import re
 import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped
+from giant_common.ros import (
+    declare_parameters,
+    declare_robots,
+    latched_qos,
+    run,
+    set_yaw,
+    topic,
+    yaw_of,
+)
 from giant_common.ros_localisation import localisation_setup
+from giant_common.throttle import Throttle
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from giant_planner.errors import ConfigError, MapError, PlanErrorCode, PlanningError
+from giant_planner.errors import MapError, PlanErrorCode, PlanningError
 from giant_planner.grid import OccupancyMap
 from giant_planner.params import NODE_NAME, NodeSettings, PlannerParams, node_defaults
 from giant_planner.planner import GlobalPlanner
 from giant_planner.replan import replan_due
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = latched_qos()
 FAIL_LOG_PERIOD_S = 10.0
-NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
-
-
-def robot_namespaces(names, num_robots: int) -> list[str]:
-    """The served namespaces ('' = the node's own namespace); raises ConfigError if invalid.
-
-    ``names`` is the parameter's value: a string array, or empty (rclpy types an empty
-    default array as a byte array).
-    """
-    if names is None or (not isinstance(names, str) and len(names) == 0):
-        names = []
-    if isinstance(names, str) or not all(isinstance(n, str) for n in names):
-        raise ConfigError(f"robot_namespaces = {names!r}: must be a string array, e.g. "
-                          "\"[robot_0, robot_1]\"")
-    names = list(names)
-    if isinstance(num_robots, bool) or not isinstance(num_robots, int) or num_robots < 0:
-        raise ConfigError(f"num_robots = {num_robots!r}: must be an integer >= 0")
-    out = [n.strip("/") for n in names]
-    if not out and num_robots:
-        out = [f"robot_{i}" for i in range(num_robots)]
-    for n in out:
-        if not NAME_RE.match(n):
-            raise ConfigError(f"robot_namespaces entry {n!r}: must be a ROS name such as "
-                              "'robot_0' (letters, digits, '_', '/'-separated)")
-    if len(set(out)) != len(out):
-        raise ConfigError(f"robot_namespaces {out}: entries must be unique")
-    return out or [""]
-
-
-def yaw_of(q) -> float:
-    """Yaw of a geometry_msgs/Quaternion."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def occupancy_from_msg(msg: OccupancyGrid, max_cells: int = 0) -> OccupancyMap:
@@ -114,19 +85,13 @@ class PlannerNode(Node):
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
-        # Every parameter is dynamically typed so that "-p inflation.safety_margin:=0" (an int)
-        # is accepted; the values are checked, with messages naming them, by the params module.
-        dynamic = ParameterDescriptor(dynamic_typing=True)
-        defaults = node_defaults()
-        defaults["robot_namespaces"] = []
-        for name, value in defaults.items():
-            self.declare_parameter(name, value, dynamic)
-        values = {n: self.get_parameter(n).value for n in defaults}
-        self.settings = NodeSettings.from_ros(values)
+        values = declare_parameters(self, node_defaults())
+        source = f"{NODE_NAME} parameters"
+        self.settings = NodeSettings.from_ros(values, source)
         self.frame_id = self.settings.frame_id
-        self.planner = GlobalPlanner(PlannerParams.from_ros(values))
-        names = robot_namespaces(values["robot_namespaces"], self.settings.num_robots)
-        self._warned: dict[str, float] = {}
+        self.planner = GlobalPlanner(PlannerParams.from_ros(values, source))
+        names = declare_robots(self)
+        self.throttle = Throttle(self.settings.warn_throttle_s)
 
         self.create_subscription(OccupancyGrid, self.settings.map_topic, self._on_map, LATCHED)
         self.robots: dict[str, Robot] = {}
@@ -154,14 +119,11 @@ class PlannerNode(Node):
 
     @staticmethod
     def _topic(ns: str, name: str) -> str:
-        return f"/{ns}/{name}" if ns else name
+        return topic(ns, name)
 
     def _warn(self, key: str, text: str) -> None:
         """A warning at most once per warn_throttle_s for each key (robot and field)."""
-        now = time.monotonic()
-        if now - self._warned.get(key, -math.inf) >= self.settings.warn_throttle_s:
-            self._warned[key] = now
-            self.get_logger().warning(text)
+        self.throttle.emit(key, text, self.get_logger().warning)
 
     def _bind(self, topic: str, fn, r: Robot):
         """A subscription callback for robot ``r`` that guards ``fn``."""
@@ -302,32 +264,14 @@ class PlannerNode(Node):
                 ps.pose.orientation = goal_orientation
             else:
                 nx, ny = points[i + 1]
-                yaw = math.atan2(ny - y, nx - x)
-                ps.pose.orientation.z, ps.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+                set_yaw(ps.pose.orientation, math.atan2(ny - y, nx - x))
             msg.poses.append(ps)
         return msg
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``planner_node``."""
-    rclpy.init(args=args)
-    try:
-        node = PlannerNode()
-    except (ConfigError, ParameterException) as e:
-        print(f"planner_node: bad parameter: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RuntimeError:
-        if node.context.ok():
-            raise           # a real error; otherwise a message taken while shutting down
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Entry point of ``planner_node`` (exit status: ``giant_common.ros.run``)."""
+    return run(PlannerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

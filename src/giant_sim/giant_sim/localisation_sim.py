@@ -14,7 +14,7 @@ number, so the episodes are unchanged.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from giant_common.localisation import compose, inverse
@@ -29,7 +29,6 @@ from giant_common.config import (
     load,
     param,
 )
-from giant_sim.params import LOCALISATION_SECTIONS
 
 
 @dataclass(frozen=True)
@@ -66,6 +65,9 @@ class SimLocalisationParams:
     amcl_pose: AmclPoseParams = param(AmclPoseParams())
 
 
+SECTIONS = tuple(f.name for f in fields(SimLocalisationParams))   # sim.yaml's own sections
+
+
 def sim_localisation_params(values: dict | None = None, source: str = "sim_node parameters"
                             ) -> SimLocalisationParams:
     """From sim.yaml's ``sim_node`` block, or from ``values`` (nested or ROS-dotted names;
@@ -73,7 +75,7 @@ def sim_localisation_params(values: dict | None = None, source: str = "sim_node 
     if values is None:
         path = config_dir() / "sim.yaml"
         return load(SimLocalisationParams, path, "sim_node", unknown="ignore")
-    own = {k: v for k, v in flatten(values).items() if k.split(".", 1)[0] in LOCALISATION_SECTIONS}
+    own = {k: v for k, v in flatten(values).items() if k.split(".", 1)[0] in SECTIONS}
     return from_params(SimLocalisationParams, own, source)
 
 

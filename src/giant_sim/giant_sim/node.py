@@ -35,37 +35,28 @@ import time
 from dataclasses import replace
 
 import numpy as np
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped, Twist
 from giant_common.lidar_mount import LidarMount
 from giant_common.robot import shared_params
+from giant_common.ros import declare_parameters, latched_qos, run, sensor_qos, set_yaw
 from giant_common.throttle import Throttle
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (
-    DurabilityPolicy,
-    HistoryPolicy,
-    QoSProfile,
-    ReliabilityPolicy,
-    qos_profile_sensor_data,
-)
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
-from giant_common.config import ConfigError, to_params
+from giant_common.config import from_params, to_params
 from giant_sim import episode_status
 from giant_sim.lidar import beam_layout
 from giant_sim.localisation_sim import SimLocalisation, sim_localisation_params
 from giant_sim.occupancy import world_grid
-from giant_sim.params import SimParams, sim_params
+from giant_sim.params import NODE_NAME, SimParams, sim_params
 from giant_sim.scenarios import load_scenario
 from giant_sim.world import ACTIVE, STATUS_NAMES, World
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+LATCHED = latched_qos()
 
 
 def stamp(msg_header, t: float) -> None:
@@ -74,27 +65,18 @@ def stamp(msg_header, t: float) -> None:
     msg_header.stamp.nanosec = int(round((t - sec) * 1e9)) % 1_000_000_000
 
 
-def yaw_quaternion(q, yaw: float) -> None:
-    q.x = q.y = 0.0
-    q.z = math.sin(0.5 * yaw)
-    q.w = math.cos(0.5 * yaw)
-
-
 class SimNode(Node):
     """The simulator node: owns a World and exchanges its state over DDS."""
 
     def __init__(self) -> None:
-        super().__init__("sim_node")
-        defaults = sim_params()
-        for name, value in vars(defaults).items():
-            self.declare_parameter(name, value)
-        values = {k: self.get_parameter(k).value for k in vars(defaults)}
-        self.cfg = SimParams(**values)  # validates; raises ConfigError
+        super().__init__(NODE_NAME)
+        values = declare_parameters(self, to_params(sim_params()))
+        self.cfg = from_params(SimParams, values, f"{NODE_NAME} parameters")
         # Localisation tests (giant_sim.localisation_sim): drift, amcl_pose, the LiDAR mount.
         extra = {**to_params(sim_localisation_params()),
                  **{f"lidar.{k}": v for k, v in vars(shared_params().lidar).items()
                     if k.startswith("mount_")}}
-        extra = {k: self.declare_parameter(k, v).value for k, v in extra.items()}
+        extra = declare_parameters(self, extra)
         self.loc_cfg = sim_localisation_params(extra)
         lidar = replace(shared_params().lidar, **{k[6:]: float(v) for k, v in extra.items()
                                                   if k.startswith("lidar.")})
@@ -126,7 +108,7 @@ class SimNode(Node):
 
         self.map_pub = self.create_publisher(OccupancyGrid, "/map", LATCHED)
         self.clock_pub = self.create_publisher(Clock, "/clock", 10)
-        self.scan_pubs = [self.create_publisher(LaserScan, f"/{ns}/scan", qos_profile_sensor_data)
+        self.scan_pubs = [self.create_publisher(LaserScan, f"/{ns}/scan", sensor_qos())
                           for ns in self.ns]
         self.odom_pubs = [self.create_publisher(Odometry, f"/{ns}/odom", 10) for ns in self.ns]
         self.gt_pubs = [self.create_publisher(Odometry, f"/{ns}/ground_truth", 10)
@@ -350,7 +332,7 @@ class SimNode(Node):
         msg.header.frame_id = "map"
         stamp(msg.header, fix.stamp)
         msg.pose.pose.position.x, msg.pose.pose.position.y = (float(v) for v in fix.pose[:2])
-        yaw_quaternion(msg.pose.pose.orientation, float(fix.pose[2]))
+        set_yaw(msg.pose.pose.orientation, float(fix.pose[2]))
         cov = [0.0] * 36
         cov[0] = cov[7] = float(fix.var_xy)
         cov[35] = float(fix.var_yaw)
@@ -365,7 +347,7 @@ class SimNode(Node):
         msg.child_frame_id = f"{ns}/base_link"
         stamp(msg.header, t)
         msg.pose.pose.position.x, msg.pose.pose.position.y = float(pose[0]), float(pose[1])
-        yaw_quaternion(msg.pose.pose.orientation, float(pose[2]))
+        set_yaw(msg.pose.pose.orientation, float(pose[2]))
         msg.twist.twist.linear.x, msg.twist.twist.angular.z = float(vel[0]), float(vel[1])
         cov = [0.0] * 36
         cov[0] = cov[7] = var_p
@@ -378,25 +360,8 @@ class SimNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    rclpy.init(args=argv)
-    node = None
-    code = 0
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except ConfigError as e:
-        print(f"sim_node: error: {e}", file=sys.stderr)
-        code = 2
-    except SystemExit as e:
-        code = int(e.code or 0)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.try_shutdown()
-    return code
+    """Entry point of ``sim_node`` (exit status: ``giant_common.ros.run``)."""
+    return run(SimNode, NODE_NAME, argv)
 
 
 if __name__ == "__main__":

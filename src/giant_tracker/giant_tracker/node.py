@@ -23,31 +23,39 @@ sees stale data and stops, rather than being told "no neighbours" that nobody ch
 from __future__ import annotations
 
 import math
-import os
-import time
+import sys
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-import rclpy
-import rclpy.executors
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
+from giant_common.ros import (
+    declare_parameters,
+    declare_robots,
+    latched_qos,
+    run,
+    sensor_qos,
+    topic,
+    yaw_of,
+)
 from giant_common.ros_localisation import localisation_setup
+from giant_common.throttle import Throttle
 from nav_msgs.msg import OccupancyGrid, Odometry
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from giant_tracker import cloud
 from giant_tracker.background import MapBackground
-from giant_tracker.params import TrackerParams, flat_params, load_params, with_overrides
+from giant_tracker.params import (
+    NODE_NAME,
+    TrackerParams,
+    flat_params,
+    load_params,
+    with_overrides,
+)
 from giant_tracker.scan import ScanError, make_scan
 from giant_tracker.tracker import StepResult, Tracker
 
@@ -57,11 +65,6 @@ STAMP_EPS = 1e-4  # s; stamps closer than this are the same instant
 
 def stamp_seconds(t: Time) -> float:
     return float(t.sec) + 1e-9 * float(t.nanosec)
-
-
-def yaw_of(q) -> float:
-    """Heading of a quaternion (rotation about z)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
 
 
 def cloud_message(header: Header, result: StepResult) -> PointCloud2:
@@ -170,16 +173,16 @@ class TrackerNode(Node):
     """Serves one or several robots; see the module docstring."""
 
     def __init__(self) -> None:
-        super().__init__("tracker_node")
+        super().__init__(NODE_NAME)
         self.params = self._declare_params()
         p = self.params
         self.robots: list[RobotIO] = []
-        self._warned: dict[str, float] = {}
+        self.throttle = Throttle(p.node.warn_throttle_s)
         # map pose from odometry and localisation.pose_topic (the clusters are then in 'map');
         # returns of an off-centre LiDAR placed exactly through lidar.mount_*
         self.localisation = localisation_setup(self)
-        for ns in self._namespaces():
-            prefix = f"/{ns}/" if ns else ""
+        for ns in declare_robots(self):
+            prefix = topic(ns, "")
             frame_ns = ns or self.get_namespace().strip("/")
             io = RobotIO(ns=ns or frame_ns, tracker=Tracker(p),
                          cloud_pub=self.create_publisher(PointCloud2,
@@ -192,14 +195,13 @@ class TrackerNode(Node):
                 self, lambda name, prefix=prefix: prefix + name, io.ns or "robot",
                 lambda key, text: self._warn(text, key))
             self.create_subscription(LaserScan, prefix + "scan",
-                                     lambda m, io=io: self._on_scan(io, m), qos_profile_sensor_data)
+                                     lambda m, io=io: self._on_scan(io, m), sensor_qos())
             self.create_subscription(Odometry, prefix + "odom",
                                      lambda m, io=io: self._on_odom(io, m), 20)
             self.robots.append(io)
         if p.node.use_map:
-            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            self.create_subscription(OccupancyGrid, p.node.map_topic, self._on_map, qos)
+            self.create_subscription(OccupancyGrid, p.node.map_topic, self._on_map,
+                                     latched_qos())
         self.get_logger().info(
             f"tracking for {[r.ns or '(own namespace)' for r in self.robots]}; map "
             f"{'from ' + p.node.map_topic if p.node.use_map else 'not used'}")
@@ -207,32 +209,12 @@ class TrackerNode(Node):
     # -- parameters ----------------------------------------------------------------------
     def _declare_params(self) -> TrackerParams:
         defaults = load_params()
-        self.declare_parameter("robot_namespaces", Parameter.Type.STRING_ARRAY,
-                               ParameterDescriptor(description="robot namespaces served"))
-        self.declare_parameter("num_robots", 0, ParameterDescriptor(
-            description="shorthand: robot_0 .. robot_{n-1} when robot_namespaces is empty"))
-        values = {}
-        for name, value in flat_params(defaults).items():
-            values[name] = self.declare_parameter(name, value).value
-        return with_overrides(defaults, values)
-
-    def _namespaces(self) -> list[str]:
-        try:
-            names = self.get_parameter("robot_namespaces").value or []
-        except ParameterUninitializedException:  # declared by type, not given
-            names = []
-        names = [str(n).strip("/") for n in names if str(n).strip("/")]
-        n = int(self.get_parameter("num_robots").value or 0)
-        if not names and n > 0:
-            names = [f"robot_{i}" for i in range(n)]
-        return names or [""]
+        values = declare_parameters(self, flat_params(defaults))
+        return with_overrides(defaults, values, f"{NODE_NAME} parameters")
 
     def _warn(self, text: str, key: str = "") -> None:
         """A warning at most once per node.warn_throttle_s for each key (robot and topic)."""
-        now = time.monotonic()
-        if now - self._warned.get(key, -math.inf) >= self.params.node.warn_throttle_s:
-            self._warned[key] = now
-            self.get_logger().warning(text)
+        self.throttle.emit(key, text, self.get_logger().warning)
 
     # -- callbacks -----------------------------------------------------------------------
     def _on_odom(self, io: RobotIO, msg: Odometry) -> None:
@@ -361,43 +343,10 @@ class TrackerNode(Node):
             self._warn(f"map: ignored ({type(e).__name__}: {e})", "map")
 
 
-def _spin(node: Node) -> None:
-    """Spin on rclpy's EventsExecutor (C++ event queue) unless ``GIANT_EXECUTOR=
-    single_threaded``: the default executor's per-wait Python bookkeeping over one node's
-    many per-robot subscriptions cost more than the tracking itself in ``giant_bench e2e``
-    (see giant_sim/executor.py, which this package may not import). Always spun with a
-    timeout: a blocking spin() of the experimental executor once stalled a test."""
-    executor = None
-    if os.environ.get("GIANT_EXECUTOR", "events") != "single_threaded":
-        try:
-            from rclpy.experimental import EventsExecutor
-        except ImportError:
-            pass
-        else:
-            executor = EventsExecutor(context=node.context)
-    if executor is None:
-        executor = rclpy.executors.SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    try:
-        while node.context.ok():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        executor.shutdown()
-
-
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = TrackerNode()
-        _spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``tracker_node`` (exit status: ``giant_common.ros.run``)."""
+    return run(TrackerNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

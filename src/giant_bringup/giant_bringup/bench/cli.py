@@ -1,10 +1,12 @@
 """``giant_bench``: print benchmark figures as one JSON object.
 
-Sections are discovered through the ``giant_bench.sections`` entry-point group, so each
-package contributes its own (``sim`` here; planner, tracker, policy, ... elsewhere) without
-giant_sim depending on them. ``giant_bench`` alone runs every section and merges them;
-``giant_bench sim planner`` runs the named ones. A section whose function has
-``in_default = False`` (a long one, e.g. the 30-minute ``faults`` soak) runs only when named.
+Sections are discovered through the ``giant_bench.sections`` entry-point group, so a package
+can contribute a section without this runner depending on it. ``giant_bench`` alone runs
+every section and merges them; ``giant_bench sim planner`` runs the named ones. A section
+whose function has ``in_default = False`` (a long one, e.g. the 30-minute ``faults`` soak)
+runs only when named. The object carries a ``provenance`` stamp (CPU model and flags, load,
+date, commit, versions, command: :func:`giant_common.provenance.stamp`), so a figure copied
+from the file can always say where and from which code it was measured.
 """
 
 from __future__ import annotations
@@ -14,6 +16,9 @@ import json
 import sys
 import traceback
 from importlib.metadata import entry_points
+
+from giant_common.atomic import write_text
+from giant_common.provenance import stamp
 
 
 def sections() -> dict:
@@ -42,7 +47,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"giant_bench: unknown section(s) {unknown}; available: {sorted(found)}",
               file=sys.stderr)
         return 2
-    merged: dict = {}
+    # Stamped before the sections run: the load average then is the other processes' alone.
+    merged: dict = {"provenance": stamp(None if argv is None else ["giant_bench", *argv])}
     failed = []
     for name in names:
         try:
@@ -53,7 +59,6 @@ def main(argv: list[str] | None = None) -> int:
     text = json.dumps(merged, indent=2)
     print(text)
     if args.json:
-        from giant_common.atomic import write_text
         write_text(args.json, text + "\n")
     if failed:
         print(f"giant_bench: section(s) failed: {failed}", file=sys.stderr)

@@ -3,11 +3,11 @@
 Brings up sim_node (circle_eval, 10 robots, ``clock_mode: realtime``, the paper's noise),
 one planner_node, one tracker_node and one local_nav_node serving all ten robots (the
 shipped GIANT model), each a separate process joined only by DDS on a private domain, and
-lets them run. A probe node in this process subscribes to every robot's ``scan`` and
-``cmd_vel`` and keeps, per message, the DDS source timestamp (when the publisher called
-publish) and the reception time, both on the host's system clock. Once every robot drives
-(non-zero cmd_vel), ``MEASURE_S`` seconds of traffic are scored by
-:mod:`giant_bringup.bench.e2e_latency`: scan-to-cmd_vel latency p50/p99 over all robots
+lets them run. The shared probe (:mod:`giant_bringup.probe`) in this process subscribes to
+every robot's ``scan`` and ``cmd_vel`` and keeps, per message, the DDS source timestamp
+(when the publisher called publish) and the reception time, both on the host's system
+clock. Once every robot drives (non-zero cmd_vel), ``MEASURE_S`` seconds of traffic are
+scored by :mod:`giant_bringup.latency`: scan-to-cmd_vel latency p50/p99 over all robots
 and periods, and the fraction of 10 Hz control periods in which a robot received no
 command before the simulator's next step. Targets: p99 <= 20 ms, missed <= 1 %.
 
@@ -25,10 +25,9 @@ import sys
 import tempfile
 import time
 
-from giant_common.domain import claim_domain
 from giant_common.robot import shared_params
 
-from giant_bringup.bench.e2e_latency import ScanEvent, robot_periods, summarise
+from giant_bringup.probe import open_probe
 
 ROBOTS = 10
 SCENARIO = "circle_eval"
@@ -55,63 +54,14 @@ def _check_alive(bringup) -> None:
             raise RuntimeError(f"e2e: {c.name} exited ({c.returncode}) during the run:\n{tail}")
 
 
-class Probe:
-    """Scan and cmd_vel timestamps of every robot (subscriber side, like the simulator)."""
-
-    def __init__(self, node, robots: int, dt: float) -> None:
-        from geometry_msgs.msg import Twist
-        from rclpy.qos import qos_profile_sensor_data
-        from sensor_msgs.msg import LaserScan
-
-        self.dt = dt
-        self.recording = False
-        self.scans: list[list[ScanEvent]] = [[] for _ in range(robots)]
-        self.cmds: list[list[int]] = [[] for _ in range(robots)]
-        self.moving = [False] * robots
-        for i in range(robots):
-            node.create_subscription(LaserScan, f"/robot_{i}/scan",
-                                     lambda m, info, i=i: self._on_scan(i, m, info),
-                                     qos_profile_sensor_data)
-            node.create_subscription(Twist, f"/robot_{i}/cmd_vel",
-                                     lambda m, info, i=i: self._on_cmd(i, m, info), 10)
-
-    def _on_scan(self, i: int, msg, info: dict) -> None:
-        if self.recording:
-            t = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            self.scans[i].append(ScanEvent(round(t / self.dt), int(info["source_timestamp"]),
-                                           int(info["received_timestamp"])))
-
-    def _on_cmd(self, i: int, msg, info: dict) -> None:
-        self.moving[i] = self.moving[i] or msg.linear.x != 0.0
-        if self.recording:
-            self.cmds[i].append(int(info["received_timestamp"]))
-
-
-def open_probe(name: str, robots: int):
-    """A probe node on its own context and a private DDS domain (claimed, so no other test
-    or run hears it): returns (domain, context, node, executor, probe). Shared by the e2e
-    bench and the soak."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    domain = claim_domain()
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain)
-    node = rclpy.create_node(name, context=context, start_parameter_services=False)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    return domain, context, node, executor, Probe(node, robots, shared_params().robot.dt)
-
-
 def measure(seconds: float = MEASURE_S, robots: int = ROBOTS, scenario: str = SCENARIO,
             seed: int = SEED) -> dict:
     """Bring the stack up with giant_bringup's runner, score ``seconds`` of real-time traffic."""
-    import rclpy
-
     from giant_bringup.stack import Bringup, load_config
 
     dt = shared_params().robot.dt
-    domain, context, node, executor, probe = open_probe("e2e_probe", robots)
+    pn = open_probe("e2e_probe", robots)
+    probe, executor = pn.probe, pn.executor
     cpu: dict[str, float] = {}
     try:
         with tempfile.TemporaryDirectory(prefix="giant_e2e_") as tmp:
@@ -120,7 +70,7 @@ def measure(seconds: float = MEASURE_S, robots: int = ROBOTS, scenario: str = SC
                 "clock": "realtime", "grouping": "per_package", "record": "",
                 "output_dir": tmp, "render.png": False, "render.gif": False})
             rtf = cfg.real_time_factor
-            with Bringup(cfg, env={"ROS_DOMAIN_ID": str(domain)}, echo=lambda _t: None) as b:
+            with Bringup(cfg, env={"ROS_DOMAIN_ID": str(pn.domain)}, echo=lambda _t: None) as b:
                 b.launch(0)
                 b.wait_ready()
                 b.begin()
@@ -149,12 +99,8 @@ def measure(seconds: float = MEASURE_S, robots: int = ROBOTS, scenario: str = SC
                         cpu[c.name] = round((after - before) / periods * 1e3, 2)
                 _check_alive(b)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    period_ns = int(round(dt / rtf * 1e9))      # wall time of one simulator step
-    per_robot = [robot_periods(probe.scans[i], probe.cmds[i], period_ns) for i in range(robots)]
-    out = summarise(per_robot, probe.scans, sum(len(c) for c in probe.cmds))
+        pn.close()
+    out = probe.score(int(round(dt / rtf * 1e9)))   # one simulator step in wall time
     out.update(cpu_ms_per_period=cpu, robots=robots, scenario=scenario,
                seconds=round(measured, 1), load_1min=round(os.getloadavg()[0], 2))
     return out

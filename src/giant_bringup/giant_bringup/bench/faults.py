@@ -1,4 +1,4 @@
-"""``giant_bench faults``: fault tolerance figures (issue 9). Long: not in the default set.
+"""``giant_bench faults``: fault tolerance figures. Long: not in the default set.
 
 * ``fuzz_cases`` / ``fuzz_crashes`` / ``fuzz_property_failures``: every listed malformed
   message plus ``FUZZ_EXAMPLES`` hypothesis-drawn ones per node, through the real node

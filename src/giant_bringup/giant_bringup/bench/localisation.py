@@ -20,10 +20,8 @@ distance to the goal. Long (minutes): not in giant_bench's default set. Writes
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -31,6 +29,7 @@ from pathlib import Path
 
 from giant_common.atomic import write_text
 from giant_common.domain import claim_domain
+from giant_common.provenance import stamp
 
 SCENARIO, AGENTS, SEED, EPISODES = "circle_eval", 5, 100000, 3
 MOUNT = (-0.15, 0.05, 0.3)          # m, m, rad: well off-centre, turned
@@ -52,28 +51,6 @@ CONDITIONS = {
 }
 
 
-def stamp() -> dict:
-    """CPU model, date and git commit of this measurement."""
-    cpu = platform.processor()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    repo = Path(__file__).resolve().parents[4]
-    try:
-        commit = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], check=True,
-                                capture_output=True, text=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "-C", str(repo), "status", "--porcelain"],
-                                    capture_output=True, text=True).stdout.strip())
-    except (OSError, subprocess.CalledProcessError):
-        commit, dirty = "unknown", False
-    return {"cpu": cpu, "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
-            "git_commit": commit, "git_dirty": dirty}
-
-
 def condition(name: str, params: list[str], episodes: int, out: Path) -> dict:
     """One giant_bringup run; its metrics and per-robot final goal distances."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(claim_domain()),
@@ -91,7 +68,7 @@ def condition(name: str, params: list[str], episodes: int, out: Path) -> dict:
     dist = [rb["final_goal_distance_m"] for e in doc["episodes"]
             for rb in e.get("robots_detail", []) if rb.get("final_goal_distance_m") is not None]
     m = doc["metrics"]
-    return {"params": params, "exit_code": doc["exit_code"],
+    return {"params": params, "exit_code": doc["exit_code"], "exit_reason": doc.get("exit_reason"),
             "success_rate": m.get("success_rate"), "collision_rate": m.get("collision_rate"),
             "stuck_rate": m.get("stuck_rate"), "robots": m.get("robots"),
             "final_goal_distance_mean_m": round(sum(dist) / len(dist), 4) if dist else None,
@@ -100,7 +77,8 @@ def condition(name: str, params: list[str], episodes: int, out: Path) -> dict:
 
 def measure(episodes: int = EPISODES, names: list[str] | None = None) -> dict:
     figures: dict = {"scenario": SCENARIO, "agents": AGENTS, "seed": SEED, "episodes": episodes,
-                     "clock": "lockstep", "mount": list(MOUNT), **stamp(), "conditions": {}}
+                     "clock": "lockstep", "mount": list(MOUNT), "provenance": stamp(),
+                     "conditions": {}}
     with tempfile.TemporaryDirectory(prefix="giant_loc_") as tmp:
         for name in names or list(CONDITIONS):
             figures["conditions"][name] = condition(name, CONDITIONS[name], episodes, Path(tmp))

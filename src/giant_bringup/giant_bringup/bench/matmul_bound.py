@@ -1,16 +1,16 @@
 """The fastest the PPO update could run on this CPU: its matrix products, and nothing else.
 
-Why: ``giant_bench train`` misses the 15,000 robot-steps/s target by a wide margin. To tell
-"slack in our code" from "the arithmetic of the paper's network and 10 epochs on two
-cores", this records every matrix product of one forward and backward pass of actor and
-critic at the real minibatch size -- linear layers, attention, and every convolution as the
-im2col product it is (forward, gradient of the input, gradient of the weights) -- and times
-exactly those products on their own, on random operands, in bfloat16 (this CPU's fastest
-path: AMX tiles through oneDNN) and in float32, and the faster of the two per product.
-Everything else the update does
-(activations, pooling, softmax, losses, the optimiser, gathering the minibatch) is left
-out, so ``minibatch / (epochs x time)`` bounds what any implementation of the same network
-and PPO recipe reaches here. ``peak_gflop_per_s`` is a large square product for scale.
+Why: to tell "slack in our code" from "the arithmetic of the paper's network and 10 epochs
+on this CPU" when ``giant_bench train`` falls short of a throughput target, this records
+every matrix product of one forward and backward pass of actor and critic at the real
+minibatch size -- linear layers, attention, and every convolution as the im2col product it
+is (forward, gradient of the input, gradient of the weights) -- and times exactly those
+products on their own, on random operands, in bfloat16 (the fastest path where the CPU has
+AMX tiles or AVX-512 BF16, through oneDNN) and in float32, and the faster of the two per
+product. Everything else the update does (activations, pooling, softmax, losses, the
+optimiser, gathering the minibatch) is left out, so ``minibatch / (epochs x time)`` bounds
+what any implementation of the same network and PPO recipe reaches here.
+``peak_gflop_per_s`` is a large square product for scale.
 """
 
 from __future__ import annotations

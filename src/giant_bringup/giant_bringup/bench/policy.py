@@ -30,6 +30,7 @@ from giant_local_nav.observation import ObservationConfig, disc_neighbours
 from giant_local_nav.onnx_policy import OnnxPolicy
 from giant_local_nav.params import local_nav_params
 from giant_local_nav.safety import SafetyLayer
+from giant_local_nav.variants import GIANT
 from giant_sim.scenarios import load_scenario
 from giant_sim.world import World
 
@@ -46,7 +47,7 @@ def _policy(cfg: ObservationConfig, tmp: Path) -> tuple[OnnxPolicy, str]:
             export_onnx,
         )
 
-        path = export_onnx(ActorCritic("giant", cfg), tmp / "giant.onnx")
+        path = export_onnx(ActorCritic("giant", cfg), tmp / GIANT.model_file)
         return OnnxPolicy(path, cfg, "giant", threads=1), "random-init giant (none shipped yet)"
 
 

@@ -20,7 +20,7 @@ Scoring, per observing robot and scan (CLEAR-MOT, Bernardin and Stiefelhagen 200
   not), i.e. tracks made of walls, obstacles or noise, per scan;
 - time: tracker step (scan validation included) per scan, median and p95 in ms.
 
-The default run (300 steps = 30 s per scenario, two seeds; under a minute on one core) is
+The default run (300 steps = 30 s per scenario, two seeds) is
 what ``giant_bench`` prints; ``python -m giant_bringup.bench.tracker --long`` runs the
 full 120 s episodes with five seeds (``--steps``, ``--seeds``, ``--per-scenario`` too).
 """

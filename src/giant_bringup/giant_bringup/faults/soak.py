@@ -8,7 +8,7 @@ boundary is a simulator restart -- the clock jumps back to 0, robots teleport, n
 and the same map arrive -- which they must also survive. Per episode the soak records
 
 * the outcome from ``/episode_status`` (success = arrived within the time limit),
-* scan-to-cmd_vel latency (p50, p99) with ``bench.e2e``'s probe and scoring,
+* scan-to-cmd_vel latency (p50, p99) with the shared probe and scoring (``probe``),
 * the resident set size (VmRSS) of every long-lived node process.
 
 ``soak_rss_growth`` is the largest relative RSS growth of a node process from the end of
@@ -29,8 +29,7 @@ from giant_common.atomic import write_text
 from giant_common.robot import shared_params
 from giant_sim.world import ARRIVED
 
-from giant_bringup.bench.e2e import Probe, open_probe
-from giant_bringup.bench.e2e_latency import robot_periods, summarise
+from giant_bringup.probe import Probe, open_probe
 from giant_bringup.stack import load_config
 from giant_bringup.stack.layout import SIM, ChildSpec, child_specs, params_document
 from giant_bringup.stack.processes import Child, find_executable, stop_children
@@ -102,14 +101,14 @@ def _child(spec: ChildSpec, env: dict, tmp: Path, tag: str) -> Child:
 def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> SoakResult:
     """Run episodes back to back until ``seconds`` of wall time have passed (the episode
     under way is finished first; at least MIN_EPISODES)."""
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from giant_sim.episode_status import TOPIC, from_msg
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     dt = shared_params().robot.dt
-    domain, context, node, executor, probe = open_probe("soak_probe", robots)
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    pn = open_probe("soak_probe", robots)
+    node, probe, spin = pn.node, pn.probe, pn.spin
+    env = dict(os.environ, ROS_DOMAIN_ID=str(pn.domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONUNBUFFERED="1")
     latest: list = [None]
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -119,12 +118,6 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
     out = SoakResult()
     t0 = time.monotonic()
     nodes: list[Child] = []
-
-    def spin(seconds_: float) -> None:
-        end = time.monotonic() + seconds_
-        while time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-
     try:
         # Kept (not a TemporaryDirectory): the node logs are what explains a failed soak.
         with contextlib.nullcontext(tempfile.mkdtemp(prefix="giant_soak_")) as tmp:
@@ -161,9 +154,7 @@ def soak(seconds: float, robots: int = ROBOTS, scenario: str = SCENARIO) -> Soak
         stop_children(nodes, 2.0, 1.5)
     finally:
         out.wall_s = time.monotonic() - t0
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown(context=context)
+        pn.close()
     return out
 
 
@@ -176,8 +167,7 @@ def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: in
     ``/robot_0/cmd_vel`` while it ran (more than one: another run shares the DDS domain).
     """
     latest[0] = None
-    for i in range(len(probe.scans)):
-        probe.scans[i], probe.cmds[i] = [], []
+    probe.clear()
     sim.start()
     try:
         probe.recording = True
@@ -201,13 +191,11 @@ def _episode(k: int, sim: Child, probe: Probe, latest: list, spin, period_ns: in
     finally:
         probe.recording = False
         stop_children([sim], 2.0, 1.5)
-    per = [robot_periods(probe.scans[i], probe.cmds[i], period_ns)
-           for i in range(len(probe.scans))]
-    lat = summarise(per, probe.scans, sum(len(c) for c in probe.cmds))
+    lat = probe.score(period_ns)
+    scans, cmds = probe.counts()
     return {"episode": k, "seed": seed, "sim_time_s": round(s.time, 1),
             "success_rate": float(np.mean(s.status == ARRIVED)),
             "latency_p50_ms": lat["latency_p50_ms"], "latency_p99_ms": lat["latency_p99_ms"],
             "missed_fraction": lat["missed_fraction"],
-            "scans_received": sum(len(x) for x in probe.scans),
-            "cmds_received": sum(len(x) for x in probe.cmds),
+            "scans_received": scans, "cmds_received": cmds,
             "scan_publishers": publishers["scan"], "cmd_vel_publishers": publishers["cmd_vel"]}

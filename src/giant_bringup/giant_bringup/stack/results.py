@@ -7,7 +7,9 @@ does not send every step's speeds; it sends each robot's number of travelled ste
 sum of its |v| over them (``/episode_status``), which give the same mean speed; that mean is
 handed to ``robot_records`` as a one-step speed series. The A* reference lengths come from
 ``evaluation.harness.plan_paths`` on the same scenario and seed, exactly as giant_eval
-computes them. Everything written is written atomically.
+computes them. Everything written is written atomically, with a provenance stamp (CPU,
+date, commit, command: :func:`giant_common.provenance.stamp`) taken at each write, so a
+file left by an interrupted run still says where and from which code it came.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from giant_common.atomic import write_json
+from giant_common.provenance import stamp
 from giant_common.robot import shared_params
 from giant_experiments.evaluation.harness import plan_paths
 from giant_experiments.evaluation.metrics import RobotRecord, aggregate, robot_records
@@ -107,4 +110,4 @@ def render(result: EpisodeResult, sc: Scenario, png: Path | None, gif: Path | No
 
 
 def write_results(path: Path, document: dict) -> Path:
-    return write_json(path, document)
+    return write_json(path, {**document, "provenance": stamp()})

@@ -4,8 +4,8 @@ Run once, in a throwaway venv that has TensorFlow and the gym-collision-avoidanc
 (``pip install tensorflow-cpu==2.18.0 && pip install --no-deps WHEEL``); never needed at run
 time and never a requirement of this project::
 
-    /tmp/tfvenv/bin/python src/giant_local_nav/giant_local_nav/baselines/ga3c_reference.py \
-        --wheel WHEEL --out src/giant_local_nav/giant_local_nav/models/ga3c_cadrl.parity.npz
+    /tmp/tfvenv/bin/python src/giant_experiments/giant_experiments/baselines/ga3c_reference.py \
+        --wheel WHEEL --out src/giant_experiments/giant_experiments/models/ga3c_cadrl.parity.npz
 
 It stores two sets of pairs:
 

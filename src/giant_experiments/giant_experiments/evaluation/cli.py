@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import textwrap
 from pathlib import Path
@@ -33,8 +34,8 @@ from giant_experiments.evaluation.harness import (
     EpisodeSpec,
     run_episode,
 )
-from giant_experiments.evaluation.methods import DEFAULT_NEIGHBOURS, METHODS
-from giant_experiments.evaluation.runner import build_policy, run_cell, run_table
+from giant_experiments.evaluation.methods import DEFAULT_NEIGHBOURS, METHODS, make_policy
+from giant_experiments.evaluation.runner import run_cell, run_table
 from giant_experiments.evaluation.splits import SPLIT_RULE, SPLITS, check_seeds, first_seed
 from giant_experiments.evaluation.table import TABLE_METHODS
 
@@ -79,7 +80,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--neighbours", choices=NEIGHBOUR_SOURCES,
                     help="tracker (own LiDAR) or truth (+ noise); default per method")
     ap.add_argument("--noise", choices=NOISE_MODES, default="paper")
-    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--workers", type=int,
+                    help="worker processes (default 1; with --table: one per CPU core)")
     ap.add_argument("--json", help="write per-episode records and the aggregate here")
     ap.add_argument("--gif", help="render one episode (the first seed) to this GIF")
     ap.add_argument("--table", action="store_true", help="run the paper's whole grid")
@@ -88,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-gif", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+    args.workers = args.workers or ((os.cpu_count() or 1) if args.table else 1)
     if args.workers < 1 or any(n is not None and n < 1 for n in (args.episodes,
                                                                    args.ablation_episodes)):
         ap.error("--episodes, --ablation-episodes and --workers must be >= 1")
@@ -129,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         write_json(args.json, row)
     if args.gif:
-        res = run_episode(build_policy(args.method, args.model, safety), EpisodeSpec(
+        res = run_episode(make_policy(args.method, args.model, safety=safety), EpisodeSpec(
             args.scenario, args.agents, args.seed, neighbours, args.noise, safety=safety),
             record=True)
         render_gif(args.gif, res.scenario.geometry, res.trajectory, res.scenario.goals,

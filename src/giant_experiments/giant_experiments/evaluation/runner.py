@@ -38,10 +38,11 @@ from pathlib import Path
 
 import numpy as np
 from giant_common.atomic import write_json
+from giant_common.provenance import distinct, stamp
 from giant_common.robot import shared_params
 
 from giant_experiments.evaluation.harness import EpisodeSpec, protocol, run_episode
-from giant_experiments.evaluation.methods import make_policy
+from giant_experiments.evaluation.methods import GIANT_METHODS, make_policy
 from giant_experiments.evaluation.metrics import RobotRecord, aggregate, bootstrap_intervals
 from giant_experiments.evaluation.splits import TEST_FIRST_SEED, split_of
 from giant_experiments.evaluation.table import (
@@ -88,18 +89,13 @@ class Job:
         return n * (TRACKER_COST if self.spec.neighbours == "tracker" else 1.0)
 
 
-def build_policy(method: str, model: str | None = None, safety: bool = False):
-    """``methods.make_policy`` with the safety layer on or off (off: the method alone)."""
-    return make_policy(method, model, safety=True) if safety else make_policy(method, model)
-
-
 def run_job(job: Job) -> dict:
     """Run one job (in a worker); exceptions come back as ``{"error": ...}``, not raised, so
     one broken episode does not take the other cells down."""
     out: dict = {"key": job.key, "seed": job.spec.seed, "method": job.method}
     cpu = time.process_time()
     try:
-        res = run_episode(build_policy(job.method, job.model, job.spec.safety), job.spec,
+        res = run_episode(make_policy(job.method, job.model, safety=job.spec.safety), job.spec,
                           record=job.record)
     except Exception as e:  # noqa: BLE001 - reported per job by the caller
         out["error"] = f"{type(e).__name__}: {e}"
@@ -115,11 +111,13 @@ def run_job(job: Job) -> dict:
 
 def run_jobs(jobs: Iterable[Job], workers: int) -> Iterator[dict]:
     """``run_job`` results in completion order; ``workers`` > 1 runs them on processes,
-    heaviest first. Interrupting the iteration (Ctrl-C) cancels what has not started."""
+    heaviest first. Interrupting the iteration (Ctrl-C) cancels what has not started.
+    Each result carries the ``provenance`` stamp of this run (machine, date, commit)."""
     jobs = sorted(jobs, key=lambda j: -j.cost)
+    run = stamp()
     if workers <= 1:
         for j in jobs:
-            yield run_job(j)
+            yield run_job(j) | {"provenance": run}
         return
     pool = ProcessPoolExecutor(workers)
     try:
@@ -127,7 +125,7 @@ def run_jobs(jobs: Iterable[Job], workers: int) -> Iterator[dict]:
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
-                yield f.result()
+                yield f.result() | {"provenance": run}
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -136,7 +134,7 @@ def unavailable(method: str, model: str | None = None, safety: bool = False) -> 
     """Why ``method`` cannot be evaluated (missing or unreadable model, missing module), or
     None when it can."""
     try:
-        build_policy(method, model, safety)
+        make_policy(method, model, safety=safety)
     except (FileNotFoundError, ImportError, RuntimeError, ValueError, OSError, TypeError) as e:
         return f"{type(e).__name__}: {e}"
     return None
@@ -196,18 +194,25 @@ def method_fingerprint(method: str, model: str | None = None, safety: bool = Fal
                        neighbours: str = "truth") -> dict:
     """Everything a method's episodes depend on besides the scenario: the method as built
     (``resolved``: its whole resolved configuration, safety layer included, and the content
-    of its model files), the episode rules (``harness.protocol``: planner, replanning, path
+    of its model files; local_nav.yaml's parameters for GIANT and the safety layer), the
+    episode rules (``harness.protocol``: planner, replanning, path
     window), the shared robot / simulator parameters, the trackers' parameters when it sees
     neighbours through them, and ``EVALUATION_VERSION``."""
     from giant_sim.params import sim_params
 
-    policy = build_policy(method, model, safety)
+    policy = make_policy(method, model, safety=safety)
     path = getattr(policy, "path", None)
     fp = {"method": method, "safety": bool(safety), "neighbours": neighbours,
           "model_sha256": _file_sha(path) if path and Path(path).is_file() else "",
           "policy": resolved(policy), "protocol": protocol(),
           "robot": resolved(shared_params()), "sim": resolved(sim_params()),
           "evaluation_version": EVALUATION_VERSION}
+    if safety or method in GIANT_METHODS:
+        # GIANT's navigator reads local_nav.yaml when an episode starts, not when it is
+        # built, so ``resolved(policy)`` may not see it yet; the safety layer reads it too.
+        from giant_local_nav.params import local_nav_params
+
+        fp["local_nav"] = resolved(local_nav_params())
     if neighbours == "tracker":
         from giant_tracker.params import load_params
 
@@ -263,6 +268,8 @@ def cell_row(method: str, scenario: str, agents: int | None, neighbours: str, no
             "split": splits.pop() if len(splits) == 1 else "mixed",
             "episodes": len(episodes), "seed": seed, **aggregate(recs),
             **bootstrap_intervals(per_episode), "fingerprint": fingerprint,
+            # the stamps of the runs (machine, date, commit) that computed its episodes
+            "provenance": distinct(r.get("provenance") for r in episodes),
             "episode_records": [{k: v for k, v in r.items() if k != "key"} for r in episodes]}
 
 
@@ -274,7 +281,7 @@ def run_cell(method: str, model: str | None, scenario: str, agents: int | None,
     (before any worker starts) and for a failed episode."""
     from tqdm import tqdm
 
-    build_policy(method, model, safety)  # fail fast (unknown method, missing model)
+    make_policy(method, model, safety=safety)  # fail fast (unknown method, missing model)
     jobs = [Job(label, method, model, EpisodeSpec(scenario, agents, seed + k, neighbours, noise,
                                                   safety=safety))
             for k in range(episodes)]

@@ -29,7 +29,7 @@ BLOCKS = ((False, "The methods alone (comparable with the paper)"),
 behind our method-independent safety layer, so that what the layer adds is measured per
 method instead of assumed."""
 ROW_KEYS = ("method", "safety", "scenario", "agents", "neighbours", "split", "seed", "episodes",
-            "robots", *METRIC_KEYS, *(k + "_ci95" for k in METRIC_KEYS))
+            "robots", *METRIC_KEYS, *(k + "_ci95" for k in METRIC_KEYS), "provenance")
 
 
 def paper() -> dict:

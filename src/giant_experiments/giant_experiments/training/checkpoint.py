@@ -3,10 +3,10 @@
 File layout: a magic line, the SHA-256 of the payload, then the payload: ``torch.save`` of
 model and optimiser states, the trainer's counters and the environment with its random
 generators, zlib-compressed (the padded world arrays shrink a lot; the file stays small
-enough to commit so a later session can resume). A truncated or altered file fails the hash
-and is reported, never loaded. Files of the first, uncompressed format still load, and so do
-files that pickled classes under the module names they had before the workspace was split
-into packages (``MOVED``): a checkpoint is how a long run crosses sessions.
+enough to commit so that a long run can be resumed elsewhere). A truncated or altered file
+fails the hash and is reported, never loaded. Files of the first, uncompressed format still
+load, and so do files that name their classes by a module path that has since moved
+(``MOVED``): a checkpoint must outlive a reorganisation of the code that wrote it.
 """
 
 from __future__ import annotations

@@ -184,10 +184,14 @@ class DrlNavTask:
         return {"DRL-Nav (config/drl_nav.yaml, as trained)": asdict(self.config)}
 
 
+TASK_MEMBERS = (*Task.__annotations__,
+                *(n for n, v in vars(Task).items() if callable(v) and not n.startswith("_")))
+"""What a task must provide (read off ``Task``)."""
+
+
 def check_task(task: object) -> Task:
     """``task`` if it provides every member of ``Task``; TypeError naming the missing ones."""
-    missing = [m for m in ("variant", "obs_cfg", "model_file", "world_params", "observation",
-                           "reward", "build_model", "card_sections") if not hasattr(task, m)]
+    missing = [m for m in TASK_MEMBERS if not hasattr(task, m)]
     if missing:
         raise TypeError(f"{type(task).__name__} is not a training task: it lacks {missing} "
                         "(see giant_experiments.training.tasks.Task)")

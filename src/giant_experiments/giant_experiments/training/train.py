@@ -19,6 +19,9 @@ Every ``checkpoint_every`` updates and on Ctrl-C the full state (networks, optim
 counters, the environment and its random generators) is saved atomically to
 ``<output_dir>/checkpoint.pt``; ``--resume`` continues from it. A CSV log, PNG learning
 curves and, at the end, the exported ONNX model with its model card are written next to it.
+Each run (a start or a resume) appends its provenance stamp (CPU, date, commit, command) to
+``<output_dir>/provenance.jsonl``, since the log's wall times and steps/s depend on the
+machine, and a model trained across resumes may span several commits.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from typing import Any
 import numpy as np
 import torch
 from giant_common.atomic import write_figure, write_text
+from giant_common.provenance import stamp
 
 from giant_experiments.network import as_tensors, export_onnx
 from giant_experiments.training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
@@ -65,10 +69,9 @@ def retain_freed_memory() -> bool:
 
     A minibatch's activations are large (DRL-Nav: 4096 x 32 x 255 floats = 134 MB for one
     convolution); glibc serves every block over 32 MB with a fresh mmap and unmaps it when
-    freed, so each gradient step page-faults all of it in again. Measured on the PPO stage of
-    ``--variant drl_nav``: as much system time as compute (user 42 s + sys 37 s -> user 48 s
-    + sys 1.4 s for the same two updates, identical results). The price is an RSS that stays
-    at its peak. Returns False (and changes nothing) where libc has no ``mallopt``.
+    freed, so each gradient step page-faults all of it in again (in DRL-Nav's PPO stage as
+    much system time as compute). Results are identical; the price is an RSS that stays at
+    its peak. Returns False (and changes nothing) where libc has no ``mallopt``.
     """
     import ctypes
     import ctypes.util
@@ -254,6 +257,8 @@ class Trainer:
         total = self.cfg.bc.robot_steps + self.cfg.ppo.robot_steps
         log = self.out / "train_log.csv"
         self.out.mkdir(parents=True, exist_ok=True)
+        with (self.out / "provenance.jsonl").open("a") as f:
+            f.write(json.dumps({"from_update": int(self.state["update"]), **stamp()}) + "\n")
         trim_log(log, int(self.state["update"]))
         new_log = not log.exists()
         previous = signal.signal(signal.SIGINT, self._on_sigint)
@@ -353,12 +358,14 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
                             f"({cfg.bc.robot_steps:.3g} DAgger + {cfg.ppo.robot_steps:.3g} PPO "
                             "robot-steps); `giant_train --resume` continues it"),
              "- produced by this repository's `giant_train` "
-             "(giant_local_nav/training); config below",
+             "(giant_experiments/training); config below",
              f"- learning curve: `{curve.name}`" if curve else "- learning curve: none", "",
              "## Final training metrics", "", "```json", json.dumps(last or {}, indent=2), "```",
              "", "## Config", "", "```json", json.dumps(cfg.to_dict(), indent=2), "```", ""]
     for title, section in (extra or {}).items():
         lines += [f"## {title}", "", "```json", json.dumps(section, indent=2), "```", ""]
+    lines += ["## Provenance of this card (the training runs': provenance.jsonl)", "",
+              "```json", json.dumps(stamp(["giant_train", *argv]), indent=2), "```", ""]
     write_text(path, "\n".join(lines))
 
 
