@@ -8,6 +8,8 @@ import math
 from dataclasses import dataclass
 
 import pytest
+from giant_common.ros import served_namespaces, set_yaw, yaw_of
+
 from giant_common import config as cfg
 from giant_common.config import (
     NON_NEGATIVE,
@@ -19,7 +21,6 @@ from giant_common.config import (
     param,
     to_params,
 )
-from giant_common.ros import served_namespaces, set_yaw, yaw_of
 
 
 @dataclass(frozen=True)

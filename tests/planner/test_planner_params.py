@@ -8,7 +8,6 @@ import subprocess
 
 import pytest
 import yaml
-from giant_common.config import param_names
 from giant_planner.errors import ConfigError
 from giant_planner.params import (
     NodeSettings,
@@ -19,6 +18,8 @@ from giant_planner.params import (
     robot_radius,
 )
 from rosutil import CONFIG, executable
+
+from giant_common.config import param_names
 
 
 def test_defaults_come_from_the_yaml_files():

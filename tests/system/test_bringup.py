@@ -242,7 +242,7 @@ def test_bad_config_is_a_clear_error_with_exit_2(tmp_path):
     r = subprocess.run([executable("giant_bringup"), "--config", str(cfg)],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
-    assert "clock = 'warp'" in r.stderr and "lockstep" in r.stderr and "realtime" in r.stderr
+    assert "parameter 'clock' must be one of ['lockstep', 'realtime'], got 'warp'" in r.stderr
     with pytest.raises(BringupError) as e:
         Bringup(load_config(overrides={"scenario": "atlantis"}))
     assert e.value.code == ExitCode.CONFIG == 2 and "unknown scenario 'atlantis'" in str(e.value)

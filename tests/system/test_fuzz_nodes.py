@@ -11,7 +11,6 @@ hypothesis draws more (any float where the field is a number) with a bounded exa
 from __future__ import annotations
 
 import array
-import dataclasses
 import math
 
 import numpy as np
@@ -132,10 +131,8 @@ def test_warnings_are_throttled_per_robot_and_topic(rigs) -> None:
     finally:
         ln.node.throttle = Throttle(0.0)
     tr = rigs[TRACKER]
-    params = tr.node.params
-    tr.node.params = dataclasses.replace(
-        params, node=dataclasses.replace(params.node, warn_throttle_s=60.0))
-    tr.node._warned.clear()            # the earlier cases' warnings were just now
+    throttle = tr.node.throttle
+    tr.node.throttle = Throttle(60.0)  # fresh: the earlier cases' warnings were just now
     try:
         mark = len(tr.log.records)
         for robot in (0, 0, 0, 0, 1):
@@ -148,7 +145,7 @@ def test_warnings_are_throttled_per_robot_and_topic(rigs) -> None:
         assert sum("[robot_0] scan" in t for t in warned) == 1
         assert sum("[robot_1] scan" in t for t in warned) == 1
     finally:
-        tr.node.params = params
+        tr.node.throttle = throttle
 
 
 def test_throttle_counts_what_it_held_back() -> None:

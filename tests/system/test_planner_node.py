@@ -179,9 +179,10 @@ def test_planner_node_single_namespaced_robot(tmp_path):
 
 
 def test_robot_namespace_resolution():
-    from giant_common.config import ConfigError
     from giant_common.ros import served_namespaces
     from giant_planner.replan import distance_to_path
+
+    from giant_common.config import ConfigError
 
     assert served_namespaces([], 0, "/robot_0") == [""]          # its own namespace
     assert served_namespaces([], 3) == ["robot_0", "robot_1", "robot_2"]

@@ -31,7 +31,6 @@ from pathlib import Path
 import yaml
 from launch.actions import (
     DeclareLaunchArgument,
-    LogInfo,
     OpaqueFunction,
     RegisterEventHandler,
     SetEnvironmentVariable,
@@ -70,11 +69,8 @@ def _config(context):
 def _required(node: Node, name: str) -> RegisterEventHandler:
     """When ``node`` exits, the launch ends (the runner's rule: no episode without it)."""
     def on_exit(event, context):
-        if context.is_shutdown:
-            return None
-        why = "exited normally" if event.returncode == 0 else f"died (exit code {event.returncode})"
-        return [LogInfo(msg=f"{name} {why}: stopping the launch"),
-                Shutdown(reason=f"required node {name} {why}")]
+        # Once the launch is shutting down every node exits: nothing more to do.
+        return None if context.is_shutdown else [Shutdown(reason=f"required node {name} exited")]
     return RegisterEventHandler(OnProcessExit(target_action=node, on_exit=on_exit))
 
 

@@ -1,16 +1,11 @@
 """How every GIANT node spins: rclpy's EventsExecutor where this rclpy has it.
 
 rclpy's default SingleThreadedExecutor rebuilds its wait set in Python before every wait,
-over every subscription, timer, service and QoS-event handler of the node (local_nav_node
-serving 10 robots has ~50 subscriptions and ~130 event handlers), and a 10-robot step
-brings ~40 messages to each node at once. Profiled in ``giant_bench e2e`` (10 robots, this
-2-core machine), that machinery was half of local_nav_node's CPU; the EventsExecutor
-(C++, ``rclpy.experimental`` in Jazzy's rclpy 7.1) dispatches from an event queue instead.
-``giant_bench e2e`` A/B on that machine while it was loaded by other work (load 9-11,
-interleaved runs): local_nav CPU 19.9-23.1 -> 10.9-11.1 ms per 100 ms period and
-scan-to-cmd_vel p50 31-40 -> 14-17 ms; p99 stayed at 63-90 ms, set by the load. Used by
-local_nav_node (the only node in the scan-to-cmd_vel path that serves every robot and
-depends on giant_sim; the planner and tracker packages may not import it).
+over every subscription, timer, service and QoS-event handler of the node; a node serving
+many robots has dozens of subscriptions and a multi-robot step brings a burst of messages at
+once, so that bookkeeping, not the node's work, dominated its CPU. The EventsExecutor (C++,
+``rclpy.experimental`` in Jazzy's rclpy 7.1) dispatches from an event queue instead.
+(Measurements: README, "Performance".)
 
 ``spin_once`` is always called with a timeout: a blocking ``spin()`` of this experimental
 executor stalled the whole stack in a test, the timed loop did not. ``GIANT_EXECUTOR=

@@ -1,27 +1,10 @@
 """8-connected A* on the inflated grid, run by a compiled library, optimal and corner-safe.
 
-Which compiled route, and why (measured on this project's 2-core CPU box, 300 x 300 grids with
-random obstacles, 40 random start/goal pairs, against scipy.sparse.csgraph.dijkstra on the same
-8-connected graph: orthogonal step 1, diagonal sqrt(2), no diagonal step past a blocked cell):
-
-=====================  ==========  ============================================================
-route                  median      cost vs Dijkstra
-=====================  ==========  ============================================================
-pyastar2d 1.1.4        0.28 ms     not optimal: a diagonal step costs the same as a straight one
-                                   (Chebyshev metric), paths up to 64 cells too long; it also
-                                   cuts corners (21 of 40 paths)
-skimage MCP_Geometric  11.7 ms     optimal lengths, but Dijkstra without a heuristic (slow) and
-                                   cuts corners (24 of 40), so costs are below the reference
-scipy csgraph          11.3 ms     the reference itself: Dijkstra over the whole graph
-**tcod 21.2.2**        1.1 ms      equal to the reference (max error 7e-13 cells), no corner
-                                   cutting; p95 3.3 ms
-=====================  ==========  ============================================================
-
-So the search is ``tcod.path`` (python-tcod 21.2.2, the maintained official binding of libtcod,
-BSD-2 licence, C core called through cffi; pinned in requirements.txt). End to end
-(``giant_bench planner``: snapping, A*, straightening, resampling; 100 random pairs on the
-15 m random_eval map) it takes median 1.3 ms / p95 3.8 ms at 300 x 300 and median 8 ms /
-p95 36 ms at 1000 x 1000, with the map prepared once (5 ms / ~100 ms).
+Why tcod: of the compiled 8-connected routes compared against scipy's Dijkstra on the same
+graph (pyastar2d, skimage's MCP_Geometric, scipy csgraph, tcod), only ``tcod.path`` is both
+optimal (octile costs, equal to the reference) and corner-safe, and it is among the fastest
+(comparison table and timings: README, "Planner"). It is python-tcod, the maintained official
+binding of libtcod (BSD-2, C core through cffi; pinned in requirements.txt).
 
 tcod's path module is a general graph A*: we give it the 8 move directions as edge rules, the
 no-corner-cutting rule as a per-direction *condition* array (a diagonal move from a cell exists

@@ -12,7 +12,8 @@ node: they are dropped with a throttled warning that names the field.
 
 One process serves the robots of ``robot_namespaces`` (or robot_0..robot_{num_robots-1}); with
 neither it serves one robot in its own namespace (``--ros-args -r __ns:=/robot_0``) on relative
-topics. Odometry poses are taken as ``map`` poses unless ``localisation.pose_topic`` names a
+topics, and refuses to start in the root namespace (``giant_common.ros``). Odometry poses
+are taken as ``map`` poses unless ``localisation.pose_topic`` names a
 map-pose topic (AMCL's ``amcl_pose``): then they are corrected by it as tf's map -> odom would
 (:mod:`giant_common.ros_localisation`; there is no tf2 on this project's wheels).
 """

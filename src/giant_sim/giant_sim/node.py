@@ -7,8 +7,9 @@ ground_truth (noise-free, for evaluation only); subscribes cmd_vel. For localisa
 (PoseWithCovarianceStamped in ``map``) may be published (``amcl_pose.*``), and the LiDAR may
 sit off-centre (``lidar.mount_*``; the scan is then raycast from there, in ``<ns>/laser``).
 
-Clock modes: ``realtime`` steps on a wall timer of dt / real_time_factor; ``lockstep``
-publishes the observations of step k, waits until every active robot has answered with a
+Clock modes: ``realtime`` steps on a wall timer of dt / real_time_factor (the one parameter
+that takes effect while the node runs: ``ros2 param set /sim_node real_time_factor 2.0``);
+``lockstep`` publishes the observations of step k, waits until every active robot has answered with a
 cmd_vel (or ``lockstep_timeout_s`` passes) and steps as soon as the last answer is in -- fast
 and deterministic evaluation over DDS, whatever the machine's load. While it waits it re-sends
 the step's messages of the robots that have not answered every ``lockstep_republish_s`` (a
@@ -42,12 +43,13 @@ from giant_common.robot import shared_params
 from giant_common.ros import declare_parameters, latched_qos, run, sensor_qos, set_yaw
 from giant_common.throttle import Throttle
 from nav_msgs.msg import OccupancyGrid, Odometry
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import LaserScan
 from std_srvs.srv import Trigger
 
-from giant_common.config import from_params, to_params
+from giant_common.config import ConfigError, from_params, to_params
 from giant_sim import episode_status
 from giant_sim.lidar import beam_layout
 from giant_sim.localisation_sim import SimLocalisation, sim_localisation_params
@@ -132,6 +134,7 @@ class SimNode(Node):
         else:   # steps happen on the last cmd_vel; the timer only re-sends and times out
             poll = min(self.cfg.lockstep_republish_s, self.cfg.lockstep_timeout_s) / 4.0
             self.timer = self.create_timer(poll, self.lockstep_poll)
+        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.get_logger().info(
             f"scenario '{sc.name}' with {n} robots, clock {self.cfg.clock_mode}, "
             f"noise {'on' if self.cfg.noise else 'off'}"
@@ -176,6 +179,20 @@ class SimNode(Node):
         self.get_logger().info("started")
         response.success, response.message = True, f"started with {self.world.n} robots"
         return response
+
+    def on_set_parameters(self, params: list) -> SetParametersResult:
+        """``real_time_factor`` takes effect at once (the realtime step timer is retimed); the
+        other parameters shape the world, which is laid out once, at start."""
+        changes = {p.name: p.value for p in params if p.name == "real_time_factor"}
+        if changes:
+            try:
+                self.cfg = replace(self.cfg, **changes)   # checked: > 0
+            except ConfigError as e:
+                return SetParametersResult(successful=False, reason=str(e))
+            if self.cfg.clock_mode == "realtime":
+                self.timer.timer_period_ns = round(self.world.dt / self.cfg.real_time_factor
+                                                   * 1e9)
+        return SetParametersResult(successful=True)
 
     # ---------------------------------------------------------------- stepping
     def step(self) -> None:

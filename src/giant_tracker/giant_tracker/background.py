@@ -101,10 +101,10 @@ class AccumulatedBackground:
     def clear(self) -> None:
         """Forget everything (after an odometry reset the old frame is meaningless).
 
-        The grids (4 x 400 x 400 cells, 3.8 MB per robot at the defaults) are dropped, not
-        zeroed, and allocated again only when accumulation restarts: a tracker that has a
-        map never holds them after its first reset. Zeroing them in place made ten robots'
-        grids, 12.8 MB, resident at a simulator restart: a soak's +10 % RSS step.
+        The grids (four per robot, megabytes at the defaults) are dropped, not zeroed, and
+        allocated again only when accumulation restarts: a tracker that has a map never
+        holds them after its first reset, whereas zeroing them in place would make every
+        robot's grids resident at each simulator restart.
         """
         self.hits = self.stamp = self.free = self.free_stamp = np.zeros((0, 0))
         self.origin = None

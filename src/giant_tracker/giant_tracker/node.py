@@ -10,7 +10,8 @@ accumulated.
 
 One process serves the robots named by ``robot_namespaces`` (or ``robot_0`` ..
 ``robot_{num_robots-1}``); with neither, it serves one robot in its own namespace with
-relative topics. Every tunable is a ROS parameter declared with its default from
+relative topics, and refuses to start in the root namespace (``giant_common.ros``). Every
+tunable is a ROS parameter declared with its default from
 ``config/tracker.yaml`` (the node's --params-file) and ``config/robot.yaml``.
 
 Malformed messages never stop the node: they are dropped with a warning naming the field,
@@ -303,8 +304,8 @@ class TrackerNode(Node):
         header = Header(stamp=msg.header.stamp, frame_id=best.frame)
         io.last_stamp, io.last_cloud = t, cloud_message(header, result)
         io.cloud_pub.publish(io.last_cloud)
-        # The markers are for RViz: built and sent only while someone subscribes (they were
-        # a sixth of this node's CPU in giant_bench e2e, with no subscriber at all).
+        # The markers are for RViz: built and sent only while someone subscribes (building
+        # them for nobody was a noticeable share of this node's CPU).
         if io.marker_pub.get_subscription_count() > 0:
             io.marker_pub.publish(marker_message(header, result, self.params.sensor.robot_radius,
                                                  self.params.node.marker_height_m))
