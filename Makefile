@@ -10,7 +10,16 @@ export PATH := $(abspath $(VENV))/bin:$(PATH)
 
 .PHONY: setup build test demo bench lint clean
 
-setup: $(STAMP)
+# The ROS 2 wheels keep their packages' ament index in the venv (.venv/share/ament_index):
+# giant_common's colcon hook (listed in colcon.meta) appends the venv to AMENT_PREFIX_PATH
+# when install/setup.bash is sourced, so that `ros2 interface show std_srvs/srv/Trigger` and
+# `ros2 pkg prefix std_srvs` find them. Its one line names this venv: `make build` writes it.
+WHEELS_HOOK := install/giant_common/share/giant_common/hook/ros_wheels.dsv
+
+setup: $(STAMP) $(WHEELS_HOOK)
+
+$(WHEELS_HOOK): Makefile colcon.meta | $(STAMP)
+	$(MAKE) --no-print-directory build
 
 $(STAMP): requirements.txt requirements-dev.txt $(wildcard src/*/setup.py src/*/package.xml)
 	@test -x $(PY) || python3 -m venv $(VENV)
@@ -25,6 +34,7 @@ $(STAMP): requirements.txt requirements-dev.txt $(wildcard src/*/setup.py src/*/
 build:
 	$(VENV)/bin/colcon --log-base log build --base-paths src --build-base build --install-base install $(COLCON_ARGS) >/dev/null 2>&1 \
 	  || (cat log/latest_build/*/stderr.log; exit 1)
+	@mkdir -p $(dir $(WHEELS_HOOK)) && printf 'append-non-duplicate;AMENT_PREFIX_PATH;%s\n' "$(abspath $(VENV))" > $(WHEELS_HOOK)
 	@echo "colcon build: ok ($(PKGS))"
 
 test: setup

@@ -9,8 +9,8 @@ local_nav_node:
     variant: giant            # giant | no_gp | no_gnn (the paper's full model and its ablations)
     model: ""                 # ONNX file; "" = the shipped share/giant_local_nav/models/<variant>
     # Which robots: robot_namespaces or num_robots (see README, giant_common.ros), deliberately
-    # not set here: a value in this block would override a `-p num_robots:=3` given after
-    # `--params-file config/robot.yaml`.
+    # not set here: which robots is the caller's choice (`-p num_robots:=3`; a -p wins over
+    # every params file).
     neighbour_source: tracker  # tracker (tracker_node's tracked_clusters topic) | none
     stale_timeout_s: 0.5      # scan/odom older than this -> zero Twist
     batch_window_s: 0.01      # pending scans of several robots are batched for this long at most

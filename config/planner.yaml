@@ -6,8 +6,8 @@ planner_node:
   ros__parameters:
     # Which robots: robot_namespaces (string array) or num_robots (robot_0..robot_{n-1}), or
     # neither under a namespace (-r __ns:=/robot_0: that one robot, relative topics). They are
-    # declared by every node (giant_common.ros) and deliberately not set here: a value in this
-    # block would override a `-p num_robots:=3` given after `--params-file config/robot.yaml`.
+    # declared by every node (giant_common.ros) and deliberately not set here: which robots is
+    # the caller's choice (`-p num_robots:=3`; a -p wins over every params file).
     map_topic: /map              # nav_msgs/OccupancyGrid, reliable + transient_local, depth 1
     frame_id: map                # global frame: goals must be in it, plans are published in it
     warn_throttle_s: 5.0         # s between repeated warnings for one robot and topic

@@ -115,7 +115,8 @@ def test_interrupted_table_run_resumes_without_redoing_finished_cells(tmp_path) 
     cfg, out = _tiny_config(tmp_path), tmp_path / "results"
     env = dict(os.environ, GIANT_CONFIG_DIR=str(cfg))
     cmd = [executable("giant_eval"), "--table", "--methods", "nh-orca", "--episodes", "1",
-           "--workers", "1", "--out", str(out), "--no-gif", "--no-progress"]
+           "--workers", "1", "--safety", "off", "--out", str(out), "--no-gif",
+           "--no-progress"]
     cells = out / "cells"
 
     def finished() -> list[Path]:

@@ -4,8 +4,9 @@ Kept in one place so the nodes cannot drift apart: one robot selection with one 
 (``robot_namespaces`` / ``num_robots`` / the node's own namespace), one exit-code contract
 (0 normal end and Ctrl-C, 2 bad parameter or configuration, with a one-line message that names
 the parameter and the accepted values and no traceback) and one spin loop
-(:mod:`giant_common.executor`). rclpy is imported lazily, so the pure helpers (headings,
-namespace checks) work, and are tested, without a ROS installation.
+(:mod:`giant_common.executor`), in which a command line's ``-p name:=value`` wins over every
+params file (:func:`node_arguments`). rclpy is imported lazily, so the pure helpers (headings,
+namespace checks, the command-line scan) work, and are tested, without a ROS installation.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import math
 import re
+import signal
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -88,8 +90,8 @@ def served_namespaces(names: Any, num_robots: Any, own_namespace: str = "/") -> 
 
 def declare_robots(node: Any) -> list[str]:
     """Declare ``robot_namespaces`` and ``num_robots`` on ``node`` (in code, not in a node's
-    YAML block: there they would override a ``-p num_robots:=3`` that follows robot.yaml's
-    ``/**`` block) and return :func:`served_namespaces`."""
+    YAML block: which robots is the caller's choice, not a node default) and return
+    :func:`served_namespaces`."""
     values = declare_parameters(node, {"robot_namespaces": [], "num_robots": 0})
     return served_namespaces(values["robot_namespaces"], values["num_robots"],
                              node.get_namespace())
@@ -117,15 +119,67 @@ def topic(ns: str, name: str) -> str:
     return f"/{ns}/{name}" if ns else name
 
 
+# ------------------------------------------------------------------------- command line
+_PARAM_FLAGS = frozenset({"-p", "--param"})
+# rcl's other flags that take the next argument as their value (rcl/arguments.h).
+_VALUE_FLAGS = frozenset({"-r", "--remap", "--params-file", "-e", "--enclave", "--log-level",
+                          "--log-config-file", "--log-file-name"})
+
+
+def command_line_parameters(argv: Sequence[str]) -> list[str]:
+    """The ``name:=value`` rules of the ``-p`` / ``--param`` flags of ``argv``, in order.
+
+    Scans as ``rcl_parse_arguments`` does: ROS arguments run from each ``--ros-args`` to the
+    next ``--`` or the end (a program's own arguments lie outside), and a flag that takes a
+    value consumes the next argument, so a remap rule or a file name is never read as a flag.
+    Meant for a command line rclpy.init has accepted: every argument of a section is then one
+    rcl knows, and every rule is well formed.
+    """
+    rules: list[str] = []
+    ros = False
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if not ros:
+            ros = a == "--ros-args"
+        elif a == "--":
+            ros = False
+        elif a in _PARAM_FLAGS or a in _VALUE_FLAGS:
+            if a in _PARAM_FLAGS and i + 1 < len(argv):
+                rules.append(argv[i + 1])
+            i += 1
+        i += 1
+    return rules
+
+
+def node_arguments(argv: Sequence[str]) -> list[str] | None:
+    """``cli_args`` for a node of this process: its command line's ``-p`` rules once more.
+
+    rcl puts a command line's ``-p`` in the ``/**`` wildcard block, which a node's own block of
+    any ``--params-file`` (``sim_node:``, ``planner_node:``...) overrides, whatever the order
+    on the command line: ``--params-file config/sim.yaml -p agents:=3`` would keep sim.yaml's
+    ``agents``. A node's own arguments take precedence over the process's, so given again
+    there the rules win over every params file, still typed by rcl's own YAML value parser.
+    Params files alone (the launch file, giant_bringup) keep the standard precedence. None
+    when there is no ``-p``.
+    """
+    rules = command_line_parameters(argv)
+    return ["--ros-args", *(x for r in rules for x in ("-p", r))] if rules else None
+
+
 # ------------------------------------------------------------------------- main
 def _one_line(e: BaseException) -> str:
     return " ".join(str(e).split()) or type(e).__name__
 
 
-def run(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None, *,
+def run(factory: Callable[..., Any], name: str, args: Sequence[str] | None = None, *,
         errors: tuple[type[BaseException], ...] = (),
         on_exit: Callable[[Any], None] | None = None) -> int:
     """The ``main`` of every node: build it with ``factory`` and spin until shutdown.
+
+    ``factory(cli_args=...)`` (the node class, passing ``cli_args`` on to rclpy's Node) gets
+    :func:`node_arguments` of the command line (``args``, else ``sys.argv``), so a ``-p``
+    there wins over the params files.
 
     Returns the exit status: 0 on a normal end (Ctrl-C, SIGTERM, or ``SystemExit(0)`` from
     a callback, e.g. sim_node's ``exit_when_done``), 2 when building the node raised a
@@ -139,9 +193,10 @@ def run(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None
 
     from giant_common.executor import spin
 
-    rclpy.init(args=list(args) if args is not None else None)
+    argv = list(args) if args is not None else list(sys.argv)
+    rclpy.init(args=argv)
     try:
-        node = factory()
+        node = factory(cli_args=node_arguments(argv))
     except (ConfigError, ParameterException) as e:
         print(f"{name}: bad parameter: {_one_line(e)}", file=sys.stderr)
         rclpy.try_shutdown()
@@ -164,9 +219,15 @@ def run(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None
         if node.context.ok():
             raise           # a real error; otherwise a message taken while shutting down
     finally:
-        if on_exit is not None:
-            with contextlib.suppress(Exception):   # the context may already be shut down
-                on_exit(node)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        # Ctrl-C under ros2 launch arrives twice (the terminal's and launch's own SIGINT): the
+        # second must not cut the orderly stop short (launch escalates to SIGTERM if it hangs).
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            if on_exit is not None:
+                with contextlib.suppress(Exception):   # the context may already be shut down
+                    on_exit(node)
+            node.destroy_node()
+            rclpy.try_shutdown()
+        finally:
+            signal.signal(signal.SIGINT, previous)
     return code

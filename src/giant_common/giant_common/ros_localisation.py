@@ -21,7 +21,7 @@ from giant_common.config import from_params
 from giant_common.lidar_mount import LidarMount
 from giant_common.localisation import Fix, LocalisationParams, MapLocaliser, State
 from giant_common.robot import LidarParams, shared_params
-from giant_common.ros import yaw_of
+from giant_common.ros import topic, yaw_of
 
 MAP_FRAME = "map"
 _MOUNT = ("lidar.mount_x", "lidar.mount_y", "lidar.mount_yaw")
@@ -86,11 +86,12 @@ class LocalisationSetup:
     params: LocalisationParams
     mount: LidarMount
 
-    def robot(self, node, topic: Callable[[str], str], label: str,
+    def robot(self, node, ns: str, label: str,
               warn: Callable[[str, str], None]) -> RobotLocalisation:
-        """The robot's localisation; subscribes ``topic(pose_topic)`` when one is set.
+        """The robot's localisation; subscribes its ``pose_topic`` when one is set.
 
-        ``topic`` maps a relative name into the robot's namespace (an absolute one is kept);
+        ``ns`` is the served namespace ('' = the node's own: relative names), as
+        :func:`giant_common.ros.topic` takes it (an absolute pose_topic is kept);
         ``warn(key, text)`` is the node's throttled warning. A bad map pose is dropped with a
         warning, never raised into the executor."""
         from geometry_msgs.msg import PoseWithCovarianceStamped
@@ -98,7 +99,7 @@ class LocalisationSetup:
         loc = RobotLocalisation(self.params, label)
         if loc.enabled:
             name = self.params.pose_topic
-            full = name if name.startswith("/") else topic(name)
+            full = name if name.startswith("/") else topic(ns, name)
 
             def on_msg(msg) -> None:
                 try:

@@ -100,8 +100,8 @@ def cloud_to_neighbours(msg: PointCloud2) -> tuple[np.ndarray, np.ndarray]:
 class LocalNavNode(Node):
     """ROS adapter of ``LocalNavigator`` for the robots of ``robot_namespaces``."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(NODE_NAME, cli_args=cli_args)   # -p rules: giant_common.ros.run
         sp = shared_params()
         p = declare_parameters(self, {
             **to_params(local_nav_params()),
@@ -171,7 +171,7 @@ class LocalNavNode(Node):
             self.subs[i][name] = self.create_subscription(
                 msg_type, topic(ns, name), lambda m: self._guard(handler, i, m, name), qos)
 
-        self.locs[i] = self.localisation.robot(self, topic, self._name(i), self._warn)
+        self.locs[i] = self.localisation.robot(self, ns, self._name(i), self._warn)
         sub(LaserScan, "scan", self._on_scan, sensor_qos())
         sub(Odometry, "odom", self._on_odom, 10)
         sub(Path, "plan", self._on_plan, _LATCHED)

@@ -84,8 +84,8 @@ class Robot:
 class PlannerNode(Node):
     """Global planner node (see the module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(NODE_NAME, cli_args=cli_args)   # -p rules: giant_common.ros.run
         values = declare_parameters(self, node_defaults())
         source = f"{NODE_NAME} parameters"
         self.settings = NodeSettings.from_ros(values, source)
@@ -99,8 +99,7 @@ class PlannerNode(Node):
         localisation = localisation_setup(self)   # map pose from odom + localisation.pose_topic
         for ns in names:
             r = Robot(ns, label=ns or self.get_namespace().strip("/") or "robot")
-            r.loc = localisation.robot(self, lambda name, ns=ns: self._topic(ns, name), r.label,
-                                       self._warn)
+            r.loc = localisation.robot(self, ns, r.label, self._warn)
             r.plan_pub = self.create_publisher(Path, self._topic(ns, "plan"), LATCHED)
             self.create_subscription(PoseStamped, self._topic(ns, "goal_pose"),
                                      self._bind("goal_pose", self._on_goal, r), LATCHED)

@@ -9,14 +9,15 @@ sit off-centre (``lidar.mount_*``; the scan is then raycast from there, in ``<ns
 
 Clock modes: ``realtime`` steps on a wall timer of dt / real_time_factor (the one parameter
 that takes effect while the node runs: ``ros2 param set /sim_node real_time_factor 2.0``);
-``lockstep`` publishes the observations of step k, waits until every active robot has answered with a
-cmd_vel (or ``lockstep_timeout_s`` passes) and steps as soon as the last answer is in -- fast
-and deterministic evaluation over DDS, whatever the machine's load. While it waits it re-sends
-the step's messages of the robots that have not answered every ``lockstep_republish_s`` (a
-best-effort scan may be lost, a node may join late). A robot with no command for
-``cmd_timeout_s`` of sim time stops (watchdog). A NaN/inf command stops its robot and is
-counted. ``scan_drop_fraction`` > 0 withholds that share of scans at random (seeded), to test
-the stack under message loss; lockstep does not wait for the robots whose scan was withheld.
+``lockstep`` publishes the observations of step k, waits until every active robot has
+answered with a cmd_vel (or ``lockstep_timeout_s`` passes) and steps as soon as the last
+answer is in -- fast and deterministic evaluation over DDS, whatever the machine's load.
+While it waits it re-sends the step's messages of the robots that have not answered every
+``lockstep_republish_s`` (a best-effort scan may be lost, a node may join late). A robot
+with no command for ``cmd_timeout_s`` of sim time stops (watchdog). A NaN/inf command stops
+its robot and is counted. ``scan_drop_fraction`` > 0 withholds that share of scans at random
+(seeded), to test the stack under message loss; lockstep does not wait for the robots whose
+scan was withheld.
 
 Episodes for the bringup runner: with ``start_paused`` the node publishes step 0 (map, goals,
 clock, odometry, ground truth -- no scans, so no node can act early) and re-sends it until
@@ -70,8 +71,8 @@ def stamp(msg_header, t: float) -> None:
 class SimNode(Node):
     """The simulator node: owns a World and exchanges its state over DDS."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(NODE_NAME, cli_args=cli_args)   # -p rules: giant_common.ros.run
         values = declare_parameters(self, to_params(sim_params()))
         self.cfg = from_params(SimParams, values, f"{NODE_NAME} parameters")
         # Localisation tests (giant_sim.localisation_sim): drift, amcl_pose, the LiDAR mount.

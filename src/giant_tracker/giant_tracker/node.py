@@ -173,8 +173,8 @@ class RobotIO:
 class TrackerNode(Node):
     """Serves one or several robots; see the module docstring."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__(NODE_NAME, cli_args=cli_args)   # -p rules: giant_common.ros.run
         self.params = self._declare_params()
         p = self.params
         self.robots: list[RobotIO] = []
@@ -193,7 +193,7 @@ class TrackerNode(Node):
                          default_frame=f"{frame_ns}/odom" if frame_ns else "odom")
             io.tracker.mount = self.localisation.mount
             io.loc = self.localisation.robot(
-                self, lambda name, prefix=prefix: prefix + name, io.ns or "robot",
+                self, ns, io.ns or "robot",
                 lambda key, text: self._warn(text, key))
             self.create_subscription(LaserScan, prefix + "scan",
                                      lambda m, io=io: self._on_scan(io, m), sensor_qos())

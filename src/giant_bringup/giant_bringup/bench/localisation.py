@@ -8,7 +8,8 @@ with ``AGENTS`` robots from the DEVELOPMENT-split seed ``SEED``), differing only
 * ``drift_odom_only``: odometry drifts (sim ``odom_drift``), the nodes use odometry alone;
 * ``drift_amcl``: the same drift, sim publishes ``amcl_pose`` and the nodes correct their
   odometry by it (``localisation.pose_topic: amcl_pose``);
-* ``mount_set``: the LiDAR sits at ``MOUNT`` (sim raycasts from there) and the nodes know it;
+* ``mount_set``: the LiDAR sits at ``MOUNT`` (sim raycasts from there) and the nodes know it
+  (an RPLIDAR-style scanner mounted with its zero angle to the rear, as many are);
 * ``mount_unset``: the same LiDAR, the nodes assume it is at the centre.
 
 Figures per condition: success, collision and stuck rates and the mean / max true final
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -32,7 +34,7 @@ from giant_common.domain import claim_domain
 from giant_common.provenance import stamp
 
 SCENARIO, AGENTS, SEED, EPISODES = "circle_eval", 5, 100000, 3
-MOUNT = (-0.15, 0.05, 0.3)          # m, m, rad: well off-centre, turned
+MOUNT = (-0.10, 0.03, math.pi)      # m, m, rad: 10 cm back, its zero angle to the rear
 NODES = ("planner", "tracker", "local_nav")
 DRIFT = ["sim.odom_drift.enabled=true"]
 AMCL = ["sim.amcl_pose.enabled=true"] + [f"{n}.localisation.pose_topic=amcl_pose"

@@ -51,6 +51,7 @@ from giant_experiments.evaluation.table import (
     cell_episodes,
     cell_path,
     grid_cells,
+    load_cell,
     paper,
     partial_path,
     save_cell,
@@ -337,12 +338,19 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
             continue
         fp = cell_prints[cell.key] = digest(cell_fingerprint(
             prints[cell.method, cell.safety, cell.neighbours], cell, seed, noise))
+        row = load_cell(out, cell, wanted[cell.key], seed=seed, noise=noise, fingerprint=fp)
+        if row is not None:                    # exactly this cell: reused as stored
+            rows.append(row)
+            continue
         seeds = range(seed, seed + wanted[cell.key])
-        done = _stored_episodes(out, cell, fp, seeds)
+        done, in_cell_file = _stored_episodes(out, cell, fp, seeds)
         have = {r["seed"] for r in done}
         todo = [s for s in seeds if s not in have]
         if not todo:
-            rows.append(_finish(out, cell, done, seed, noise, fp))
+            # all from a stored cell with more episodes: that file is kept as it is, for a
+            # later rerun with as many again
+            rows.append(_finish(out, cell, done, seed, noise, fp,
+                                save=in_cell_file < len(done)))
             continue
         partial[cell.key] = done
         jobs += [Job(cell.key, cell.method, None, EpisodeSpec(
@@ -414,10 +422,13 @@ def _gif_print(out: Path, scenario: str) -> str | None:
         return None
 
 
-def _stored_episodes(out: Path, cell: Cell, fingerprint: str, seeds: range) -> list[dict]:
-    """The episodes of ``seeds`` already run for ``cell`` under the same fingerprint: from
-    its finished file (which may hold more seeds) and from its partial one."""
+def _stored_episodes(out: Path, cell: Cell, fingerprint: str, seeds: range
+                     ) -> tuple[list[dict], int]:
+    """The episodes of ``seeds`` already run for ``cell`` under the same fingerprint, from
+    its finished file (which may hold more seeds) and from its partial one, and how many of
+    them came from the finished file."""
     found: dict[int, dict] = {}
+    from_cell_file = 0
     for path, key in ((cell_path(out, cell), "episode_records"),
                       (partial_path(out, cell), "episodes")):
         try:
@@ -427,18 +438,21 @@ def _stored_episodes(out: Path, cell: Cell, fingerprint: str, seeds: range) -> l
         if not isinstance(d, dict) or d.get("fingerprint") != fingerprint:
             continue
         for r in d.get(key) or []:
-            if isinstance(r, dict) and r.get("seed") in seeds and "records" in r:
-                found.setdefault(r["seed"], r)
-    return [found[s] for s in sorted(found)]
+            if isinstance(r, dict) and r.get("seed") in seeds and "records" in r \
+                    and r["seed"] not in found:
+                found[r["seed"]] = r
+                from_cell_file += key == "episode_records"
+    return [found[s] for s in sorted(found)], from_cell_file
 
 
 def _finish(out: Path, cell: Cell, episodes: list[dict], seed: int, noise: str,
-            fingerprint: str) -> dict:
-    """Score a complete cell, store it and drop its partial file."""
+            fingerprint: str, save: bool = True) -> dict:
+    """Score a complete cell and (``save``) store it and drop its partial file."""
     row = cell_row(cell.method, cell.scenario, cell.agents, cell.neighbours, noise, seed,
                    episodes, fingerprint, cell.safety)
-    save_cell(out, cell, row)
-    partial_path(out, cell).unlink(missing_ok=True)
+    if save:
+        save_cell(out, cell, row)
+        partial_path(out, cell).unlink(missing_ok=True)
     return row
 
 
