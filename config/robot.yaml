@@ -15,6 +15,9 @@
       range_max: 3.5       # m
       range_min: 0.0       # m
       frames: 3            # the policy sees the last three scans
+      mount_x: 0.0         # m   the LiDAR's pose in base_link (TurtleBot3 burger base_scan:
+      mount_y: 0.0         # m   x = -0.032); an off-centre scan is turned into one about the
+      mount_yaw: 0.0       # rad centre (giant_common.lidar_mount); sim_node raycasts from it
     noise:                 # evaluation noise of the paper, applied to what robots observe
       lidar_sigma_frac: 0.035   # Gaussian, sigma = 3.5 % of the true range
       position_m: 0.1           # uniform in [-0.1, 0.1] m per axis
@@ -27,3 +30,12 @@
                            # last one (3 m at 0.3 m spacing), so a robot pushed against a wall
                            # is not sent to its path beyond the wall; 0 = the whole path, as
                            # the paper's eq. 3 (giant_local_nav.observation.PathProgress)
+    localisation:          # map pose without tf2 (giant_common.localisation), for planner_node,
+                           # tracker_node and local_nav_node
+      pose_topic: ""       # "" = odometry is the map pose (the simulator); amcl_pose = correct
+                           # odometry by AMCL's / slam_toolbox's PoseWithCovarianceStamped, as
+                           # tf's map -> odom would (relative to the robot's namespace)
+      before_first_pose: odom   # no map pose yet: odom (use odometry) | stop (not localised)
+      max_correction_age_s: 0.0 # a correction older than this (odometry time) stops the robot;
+                           # 0 = never (AMCL publishes only after the robot has moved)
+      history_s: 2.0       # s of odometry kept to place late map poses

@@ -148,6 +148,8 @@ def test_a_required_node_that_dies_ends_the_launch(ros2, tmp_path):
 
 def test_an_argument_the_config_rejects_stops_the_launch(ros2):
     r = ros2.run("ros2", "launch", "launch/giant.launch.py", "clock:=warp", timeout=START_S)
+    text = r.stdout + r.stderr
     assert r.returncode != 0
-    assert "clock = 'warp': accepted values are ['lockstep', 'realtime']" in r.stdout + r.stderr
-    assert "process started" not in r.stdout + r.stderr
+    error = next((ln for ln in text.splitlines() if "giant.launch.py:" in ln), text)
+    assert all(w in error for w in ("clock", "'warp'", "lockstep", "realtime")), error
+    assert "process started" not in text

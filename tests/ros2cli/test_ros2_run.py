@@ -103,8 +103,8 @@ def test_param_set_takes_effect(ros2, tmp_path):
             after = probe.rate(3.0)
             # a bad value is refused with the reason, and the running value is kept
             r = ros2.run("ros2", "param", "set", "/sim_node", "real_time_factor", "-1.0")
-            assert "Setting parameter failed" in r.stdout and "real_time_factor" in r.stdout, (
-                r.stdout + r.stderr)
+            assert r.stderr.startswith("Setting parameter failed: parameter "
+                                       "'real_time_factor' must be"), r.stdout + r.stderr
             r = ros2.run("ros2", "param", "get", "/sim_node", "real_time_factor")
             assert r.stdout.strip() == "Double value is: 0.25"
         finally:

@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from giant_tracker.vec import columns
+
 _FORBIDDEN = 1e9
 
 
@@ -34,7 +36,7 @@ def associate(d2: np.ndarray, dist: np.ndarray, gate_chi2: float, gate_max_m: fl
     rows, cols = linear_sum_assignment(cost)
     keep = ok[rows, cols]
     rows, cols = rows[keep], cols[keep]
-    pairs = np.column_stack([rows, cols]).astype(np.int64)
+    pairs = columns(rows.astype(np.int64), cols.astype(np.int64))
     return pairs, _others(t, rows), _others(m, cols)
 
 
@@ -43,4 +45,4 @@ def _others(n: int, taken: np.ndarray) -> np.ndarray:
     cost: this runs for every scan of every robot)."""
     free = np.ones(n, dtype=bool)
     free[taken] = False
-    return np.flatnonzero(free)
+    return free.nonzero()[0]

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
-from giant_tracker.vec import norm
+from giant_tracker.vec import clip, norm
 
 
 class MapBackground:
@@ -64,9 +64,9 @@ class MapBackground:
             return np.full(m, np.inf), np.full((m, 2), np.nan)
         h, w = self.shape
         # Clipped before the cast: a point 1e30 m away (garbage odometry) is just "outside".
-        ij = np.clip(np.floor((xy - self.origin) / self.resolution), -1.0,
-                     float(max(h, w))).astype(np.int64)
-        corr = self._corr[np.clip(ij[:, 1], 0, h - 1), np.clip(ij[:, 0], 0, w - 1)]
+        ij = clip(np.floor((xy - self.origin) / self.resolution), -1.0,
+                  float(max(h, w))).astype(np.int64)
+        corr = self._corr[clip(ij[:, 1], 0, h - 1), clip(ij[:, 0], 0, w - 1)]
         # Distance to the cell's surface rather than its centre: cells have a size.
         dist = np.maximum(norm(xy - corr, axis=1) - 0.5 * self.resolution, 0.0)
         return dist, corr

@@ -35,6 +35,9 @@ class EgoFilter:
         self.sigma_pos = max(sensor.position_m / math.sqrt(3.0), 1e-3)
         self.sigma_vel = max(sensor.velocity_mps / math.sqrt(3.0), 1e-3)
         self.sigma_heading = max(p.heading_sigma_rad, 1e-4)
+        # The odometry pose's covariance and the twist's, fixed by the parameters.
+        self._R = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2])
+        self._V = np.diag([self.sigma_vel ** 2, self.sigma_vel ** 2])
         self.reset()
 
     def reset(self) -> None:
@@ -46,7 +49,7 @@ class EgoFilter:
 
     def _start(self, t: float, z: np.ndarray) -> None:
         self.x = z.copy()
-        self.P = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2])
+        self.P = self._R.copy()
         self.t = t
 
     def update(self, t: float, pose: np.ndarray, twist: np.ndarray | None = None
@@ -73,13 +76,11 @@ class EgoFilter:
         xp = self.x + np.array([v * dt * c, v * dt * s, w * dt])
         F = np.array([[1.0, 0.0, -v * dt * s], [0.0, 1.0, v * dt * c], [0.0, 0.0, 1.0]])
         G = np.array([[dt * c, 0.0], [dt * s, 0.0], [0.0, dt]])
-        if twist is None:  # no twist: fall back to trusting the pose
-            Q = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2]) * 4.0
-        else:
-            Q = G @ np.diag([self.sigma_vel ** 2, self.sigma_vel ** 2]) @ G.T
+        # No twist: fall back to trusting the pose.
+        Q = self._R * 4.0 if twist is None else G @ self._V @ G.T
         with np.errstate(over="ignore", invalid="ignore"):   # an absurd twist: checked below
             Pp = F @ self.P @ F.T + Q
-        if not (np.all(np.isfinite(Pp)) and np.all(np.isfinite(xp))):
+        if not (np.isfinite(Pp).all() and np.isfinite(xp).all()):
             why = (f"odometry twist (v {v:.3g} m/s, w {w:.3g} rad/s) over {dt:.3g} s gives a "
                    "non-finite prediction")
             self._start(t, z)
@@ -96,9 +97,9 @@ class EgoFilter:
         self.t = t
         if not self.p.filter:
             self.x = z
-            self.P = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2])
+            self.P = self._R.copy()
         else:
-            R = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2])
+            R = self._R
             S = Pp + R
             K = Pp @ np.linalg.inv(S)
             self.x = xp + K @ nu

@@ -15,22 +15,34 @@ from __future__ import annotations
 
 import numpy as np
 
+from giant_tracker.vec import clip
+
 NX = 5
 H = np.zeros((2, NX))
 H[0, 0] = H[1, 1] = 1.0
+_EYE = np.eye(NX)
 
 
 def _turn_terms(w: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
     """sin(w dt)/w, (1 - cos(w dt))/w and their derivatives by w; series near w = 0."""
     a = w * dt
     small = np.abs(a) < 1e-4
-    ws = np.where(small, 1.0, w)
     s, c = np.sin(a), np.cos(a)
-    f = np.where(small, dt - w * w * dt ** 3 / 6.0, s / ws)
-    g = np.where(small, w * dt * dt / 2.0, (1.0 - c) / ws)
-    df = np.where(small, -w * dt ** 3 / 3.0, (dt * c * ws - s) / (ws * ws))
-    dg = np.where(small, dt * dt / 2.0 - w * w * dt ** 4 / 8.0,
-                  (dt * s * ws - (1.0 - c)) / (ws * ws))
+    n_small = int(np.count_nonzero(small))
+    # Each entry takes one of the two formulas; when all take the same one, only it is
+    # evaluated (the same numbers, a third of the array operations).
+    if n_small == 0:
+        return s, c, s / w, (1.0 - c) / w, (dt * c * w - s) / (w * w), \
+            (dt * s * w - (1.0 - c)) / (w * w)
+    series = (dt - w * w * dt ** 3 / 6.0, w * dt * dt / 2.0, -w * dt ** 3 / 3.0,
+              dt * dt / 2.0 - w * w * dt ** 4 / 8.0)
+    if n_small == len(w):
+        return (s, c, *series)
+    ws = np.where(small, 1.0, w)
+    f = np.where(small, series[0], s / ws)
+    g = np.where(small, series[1], (1.0 - c) / ws)
+    df = np.where(small, series[2], (dt * c * ws - s) / (ws * ws))
+    dg = np.where(small, series[3], (dt * s * ws - (1.0 - c)) / (ws * ws))
     return s, c, f, g, df, dg
 
 
@@ -72,7 +84,7 @@ def predict(x: np.ndarray, P: np.ndarray, dt: float, Q: np.ndarray, omega_max: f
     if len(x) == 0 or dt <= 0.0:
         return x, P
     xp, F = transition(x, dt)
-    xp[:, 4] = np.clip(xp[:, 4], -omega_max, omega_max)
+    xp[:, 4] = clip(xp[:, 4], -omega_max, omega_max)
     Pp = F @ P @ F.transpose(0, 2, 1) + Q
     return xp, Pp
 
@@ -104,7 +116,9 @@ def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
     S = P[:, :2, :2] + R
     K = P[:, :, :2] @ inv2(S)
     xn = x + np.einsum("kij,kj->ki", K, z - x[:, :2])
-    IKH = np.eye(NX)[None] - K @ H[None]
+    # I - K H: H picks x and y, so K H is K in the first two columns and zeros elsewhere.
+    IKH = np.repeat(_EYE[None], len(x), axis=0)
+    IKH[:, :, :2] -= K
     Pn = IKH @ P @ IKH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
     return xn, 0.5 * (Pn + Pn.transpose(0, 2, 1))
 

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from giant_tracker.vec import columns
+
 TWO_PI = 2.0 * math.pi
 
 
@@ -119,9 +121,9 @@ def scan_to_world(scan: Scan, pose: np.ndarray, max_range_m: float = 0.0,
                   no_return_margin_m: float = 0.0) -> ScanPoints:
     """The valid returns of ``scan`` taken at ``pose`` (x, y, heading) as world points."""
     keep = valid_returns(scan, max_range_m, no_return_margin_m)
-    beam = np.flatnonzero(keep)
+    beam = keep.nonzero()[0]
     rng = scan.ranges[beam]
     ang = pose[2] + scan.angle_min + scan.angle_increment * beam
-    d = np.column_stack([np.cos(ang), np.sin(ang)])  # = np.stack(axis=1), faster
+    d = columns(np.cos(ang), np.sin(ang))
     origin = np.asarray(pose[:2], dtype=float)
     return ScanPoints(origin + rng[:, None] * d, beam, rng, d, origin)

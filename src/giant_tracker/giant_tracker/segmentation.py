@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from giant_tracker.scan import ScanPoints
-from giant_tracker.vec import norm
+from giant_tracker.vec import clip, columns, diff1, norm
 
 
 def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
@@ -34,11 +34,11 @@ def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
     order = np.arange(m)
     if m == 0:
         return pts, np.zeros(0, dtype=np.int64), order
-    step = norm(np.diff(pts.xy, axis=0), axis=1)
+    step = norm(diff1(pts.xy), axis=1)
     limit = gap_m + gap_range_frac * np.minimum(pts.rng[:-1], pts.rng[1:])
     # A beam without a return between two returns means the beam passed between them.
-    brk = (step > limit) | (np.diff(pts.beam) > 1)
-    starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
+    brk = (step > limit) | (diff1(pts.beam) > 1)
+    starts = np.concatenate([[0], brk.nonzero()[0] + 1])
     if full_circle and len(starts) > 1 and pts.beam[0] == 0 and pts.beam[-1] == n_beams - 1:
         wrap = np.linalg.norm(pts.xy[-1] - pts.xy[0])
         if wrap <= gap_m + gap_range_frac * min(pts.rng[-1], pts.rng[0]):
@@ -80,7 +80,10 @@ class Clusters:
 
     def select(self, keep: np.ndarray) -> Clusters:
         """The clusters where ``keep`` is true (start indices still refer to the same points)."""
-        return Clusters(*(getattr(self, f)[keep] for f in self.__dataclass_fields__))
+        return Clusters(self.starts[keep], self.count[keep], self.centroid[keep],
+                        self.centre[keep], self.closest[keep], self.extent[keep],
+                        self.rng[keep], self.bearing[keep], self.bearing_std[keep],
+                        self.is_disc[keep], self.disc_misfit[keep])
 
 
 def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
@@ -110,16 +113,16 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         z2, z1 = np.zeros((0, 2)), np.zeros(0)
         return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2, z1,
                         np.zeros(0, dtype=bool), z1)
-    count = np.diff(np.append(starts, m))
+    count = diff1(np.append(starts, m))
     centroid = np.add.reduceat(pts.xy, starts, axis=0) / count[:, None]
     lo_xy = np.minimum.reduceat(pts.xy, starts, axis=0)
     hi_xy = np.maximum.reduceat(pts.xy, starts, axis=0)
     extent = norm(hi_xy - lo_xy, axis=1)
     label = np.repeat(np.arange(len(starts)), count)
     rmin = np.minimum.reduceat(pts.rng, starts)
-    first = np.flatnonzero(pts.rng == rmin[label])
-    _, pick = np.unique(label[first], return_index=True)
-    closest = pts.xy[first[pick]]
+    # The first return of each cluster at its minimum range.
+    index = np.arange(m)
+    closest = pts.xy[np.minimum.reduceat(np.where(pts.rng == rmin[label], index, m), starts)]
 
     rel = centroid - pts.origin
     cdist = np.maximum(norm(rel, axis=1), 1e-9)
@@ -130,10 +133,10 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     if disc_radius > 0.0 and increment > 0.0:
         r = disc_radius
         th_first = np.arctan2(pts.dir[starts, 1], pts.dir[starts, 0])
-        off = (np.arange(m) - starts[label]) * increment  # beam angle - first beam's angle
+        off = (index - starts[label]) * increment  # beam angle - first beam's angle
         span = (count - 1) * increment
         dc0 = np.add.reduceat(pts.rng, starts) / count + 0.785 * r
-        alpha = np.arcsin(np.clip(r / dc0, 0.0, 1.0))
+        alpha = np.arcsin(clip(r / dc0, 0.0, 1.0))
         lo, hi = span - alpha, alpha.copy()  # every hit beam lies within the silhouette
         if ranges is not None and len(ranges):
             n = len(ranges)
@@ -157,7 +160,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         lateral = pts.rng * np.sin(ang)
         depth = pts.rng * np.cos(ang) + np.sqrt(np.maximum(r * r - lateral * lateral, 0.0))
         dc = np.add.reduceat(depth, starts) / count
-        disc = pts.origin + dc[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
+        disc = pts.origin + dc[:, None] * columns(np.cos(phi), np.sin(phi))
         # Wider clusters are not one disc (two robots side by side, a box): keep the centroid.
         is_disc = extent <= 3.0 * r
         centre = np.where(is_disc[:, None], disc, centroid)
@@ -198,9 +201,9 @@ def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, rad
         lone = (owner[1:-1] != owner[:-2]) & (owner[:-2] == owner[2:])
         owner[1:-1][lone] = owner[:-2][lone]
     # Pairs of consecutive returns inside one wide run.
-    same = np.repeat(wide, np.diff(np.append(starts, m)))[:-1]
+    same = np.repeat(wide, diff1(np.append(starts, m)))[:-1]
     same[starts[1:] - 1] = False
     cut = same & (owner[:-1] != owner[1:]) & (owner[:-1] >= 0) & (owner[1:] >= 0)
     if not cut.any():
         return starts
-    return np.union1d(starts, np.flatnonzero(cut) + 1).astype(np.int64)
+    return np.union1d(starts, cut.nonzero()[0] + 1).astype(np.int64)

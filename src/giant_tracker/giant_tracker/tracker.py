@@ -41,7 +41,7 @@ from giant_tracker.ego import EgoFilter, wrap
 from giant_tracker.params import TrackerParams, load_params
 from giant_tracker.scan import Scan, ScanPoints, scan_to_world
 from giant_tracker.segmentation import Clusters, cluster_features, segment, split_by_tracks
-from giant_tracker.vec import norm
+from giant_tracker.vec import columns, diff1, norm
 
 
 @dataclass
@@ -159,11 +159,11 @@ class Tracker:
         """Process one scan taken at time ``t`` (s) from odometry ``pose`` (x, y, heading in
         the odometry frame) with odometry ``twist`` (v, w in the base frame) if known."""
         pose = np.asarray(pose, dtype=float)
-        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        if pose.shape != (3,) or not all(map(math.isfinite, pose.tolist())):
             raise ValueError(f"pose: must be 3 finite numbers (x, y, heading), got {pose}")
         if twist is not None:
             twist = np.asarray(twist, dtype=float)
-            if twist.shape != (2,) or not np.all(np.isfinite(twist)):
+            if twist.shape != (2,) or not all(map(math.isfinite, twist.tolist())):
                 twist = None
         ego, Pego, why = self.ego.update(t, pose, twist)
         if why:
@@ -189,9 +189,10 @@ class Tracker:
             mu = np.array([tr.mu for tr in self.tracks])
             if dt > 0.0:
                 Xm, Pm, mu = imm.predict(Xm, Pm, mu, dt, self._imm_model(dt))
+            X, P = imm.combine(Xm, Pm, mu)
         else:
             Xm, Pm, mu = np.zeros((0, 2, nx)), np.zeros((0, 2, nx, nx)), np.zeros((0, 2))
-        X, P = imm.combine(Xm, Pm, mu)
+            X, P = np.zeros((0, nx)), np.zeros((0, nx, nx))
 
         b = self.p.background
         dist, _ = background.nearest(pts.xy, t)
@@ -205,7 +206,7 @@ class Tracker:
 
         est = np.array([tr.hits >= 2 for tr in self.tracks], dtype=bool)
         objects, clusters, structure = self._objects(pts, static, dist, tol, background, t,
-                                                     scan, X[est, :2] if len(X) else X[:, :2])
+                                                     scan, X[est, :2])
         z, R = self._measurements(clusters, Pego)
         free = self._free_evidence(objects, clusters, t)
         matched = self._associate_update(Xm, Pm, mu, X, P, z, R, clusters, free, t)
@@ -234,8 +235,12 @@ class Tracker:
         ``pts`` of returns judged structure (background, or too wide to be an object).
         """
         seg, b = self.p.segmentation, self.p.background
-        keep = np.flatnonzero(~static) if self.map is not None else np.arange(len(pts))
-        sub = ScanPoints(pts.xy[keep], pts.beam[keep], pts.rng[keep], pts.dir[keep], pts.origin)
+        if self.map is None:
+            keep, sub = np.arange(len(pts)), pts
+        else:
+            keep = (~static).nonzero()[0]
+            sub = ScanPoints(pts.xy[keep], pts.beam[keep], pts.rng[keep], pts.dir[keep],
+                             pts.origin)
         seg_pts, starts, order = segment(sub, len(scan.ranges), scan.full_circle, seg.gap_m,
                                          seg.gap_range_frac)
         structure = np.zeros(len(pts), dtype=bool)
@@ -246,7 +251,7 @@ class Tracker:
         if seg.disc_centre:
             starts = split_by_tracks(seg_pts.xy, starts, predicted, r, seg.split_reach_m,
                                      2.0 * r + seg.split_reach_m)
-        count = np.diff(np.append(starts, len(seg_pts)))
+        count = diff1(np.append(starts, len(seg_pts)))
         good = np.ones(len(starts), dtype=bool)
         if self.map is None:
             share = np.add.reduceat(static[src].astype(float), starts) / count
@@ -254,7 +259,7 @@ class Tracker:
         else:
             d_ord, tol_ord = dist[src], tol[src]
             near_bg = np.minimum.reduceat((d_ord < b.icp_inlier_m).astype(np.int8), starts) > 0
-            for c in np.flatnonzero(near_bg):
+            for c in near_bg.nonzero()[0].tolist():
                 s, e = starts[c], starts[c] + count[c]
                 frac = icp_static_fraction(seg_pts.xy[s:e], background, tol_ord[s:e], t,
                                            b.icp_iterations, b.icp_max_shift_m,
@@ -266,10 +271,11 @@ class Tracker:
                                  scan.range_max - self.p.scan.no_return_margin_m,
                                  self.p.sensor.lidar_sigma_frac)
         wide = feats.extent > seg.max_extent_m
-        for c in np.flatnonzero(~good | wide):
-            structure[src[starts[c]:starts[c] + count[c]]] = True
+        bad = ~good | wide
+        if bad.any():
+            structure[src[np.repeat(bad, count)]] = True
         good &= ~wide & (count >= seg.min_points)
-        return seg_pts, feats.select(good), structure
+        return seg_pts, feats if good.all() else feats.select(good), structure
 
     def _measurements(self, cl: Clusters, Pego: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cluster centres and their covariances: range noise along the beam, the bearing's
@@ -281,7 +287,7 @@ class Tracker:
         s_along = (self.p.sensor.lidar_sigma_frac * cl.rng) ** 2 / cl.count + floor2
         s_across = (cl.rng * cl.bearing_std) ** 2 + floor2 + Pego[2, 2] * cl.rng ** 2
         u = cl.bearing
-        v = np.column_stack([-u[:, 1], u[:, 0]])
+        v = columns(-u[:, 1], u[:, 0])
         R = (s_along[:, None, None] * u[:, :, None] * u[:, None, :]
              + s_across[:, None, None] * v[:, :, None] * v[:, None, :])
         return cl.centre.copy(), R + Pego[None, :2, :2]
@@ -326,7 +332,7 @@ class Tracker:
             ret = np.isfinite(r) & (r >= scan.range_min) & (r < far) & (r > 0.0)
             none = np.isposinf(r) | (np.isfinite(r) & (r >= far))
         ang = ego[2] + scan.angles
-        dirs = np.column_stack([np.cos(ang), np.sin(ang)])
+        dirs = columns(np.cos(ang), np.sin(ang))
         rr = np.where(ret, r, far)
         xy = ego[:2] + rr[:, None] * dirs
         # Surface tangent from the neighbouring returns (head-on where there are none).
@@ -372,12 +378,13 @@ class Tracker:
                     tr.is_disc = bool(is_disc[j])
                     tr.free_hits += int(seen_free[j])
                     tr.misfit_sum += float(misfit[j])
-        for k, tr in enumerate(self.tracks):
-            tr.xm, tr.Pm, tr.mu, tr.x, tr.P = Xm[k], Pm[k], mu[k], X[k], P[k]
-            d = X[k, :2] - tr.first_pos
+        confirm_hits = self.p.lifecycle.confirm_hits
+        for tr, xm, pm, m, x, p in zip(self.tracks, Xm, Pm, mu, X, P, strict=True):
+            tr.xm, tr.Pm, tr.mu, tr.x, tr.P = xm, pm, m, x, p
+            d = x[:2] - tr.first_pos
             # = np.linalg.norm(d) (which is sqrt(d.dot(d)) for a vector), minus its overhead
             tr.max_disp = max(tr.max_disp, math.sqrt(d.dot(d)))
-            if not tr.confirmed and tr.hits >= self.p.lifecycle.confirm_hits and (
+            if not tr.confirmed and tr.hits >= confirm_hits and (
                     tr.last_t == t) and self._moved_enough(tr):
                 tr.confirmed = True
                 tr.born_t = t
@@ -403,7 +410,7 @@ class Tracker:
 
     def _births(self, z: np.ndarray, R: np.ndarray, cl: Clusters, matched: np.ndarray,
                 free: np.ndarray, t: float) -> None:
-        new = np.flatnonzero((matched < 0) & (cl.count >= self.p.segmentation.min_points_birth))
+        new = ((matched < 0) & (cl.count >= self.p.segmentation.min_points_birth)).nonzero()[0]
         if len(new) == 0:
             return
         k = self.p.kalman
@@ -428,11 +435,12 @@ class Tracker:
             return
         xy = np.array([tr.x[:2] for tr in self.tracks])
         d = norm(xy[:, None] - xy[None], axis=2)
-        close = np.argwhere(np.triu(d < lc.merge_distance_m, k=1))
-        if len(close) == 0:
+        ia, ib = (d < lc.merge_distance_m).nonzero()
+        upper = ia < ib  # each pair once, in the row-major order of np.argwhere(np.triu(..))
+        if not upper.any():
             return
         drop = set()
-        for a, b in close.tolist():
+        for a, b in zip(ia[upper].tolist(), ib[upper].tolist(), strict=True):
             ta, tb = self.tracks[a], self.tracks[b]
             # Keep the confirmed, then the older (first seen earlier) of the two.
             key_a, key_b = (ta.confirmed, -ta.first_t), (tb.confirmed, -tb.first_t)
@@ -450,7 +458,7 @@ class Tracker:
         """
         add = [pts.xy[static | structure]]
         lc = self.p.lifecycle
-        for c in np.flatnonzero(matched >= 0).tolist():
+        for c in (matched >= 0).nonzero()[0].tolist():
             tr = assoc_tracks[int(matched[c])]
             if tr.confirmed:
                 continue

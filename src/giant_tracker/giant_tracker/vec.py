@@ -15,3 +15,29 @@ def norm(x: np.ndarray, axis: int = -1) -> np.ndarray:
     ``np.linalg.norm(x, axis=axis)`` computes (sqrt of the summed squares), minus the
     argument handling around it."""
     return np.sqrt(np.add.reduce(x * x, axis=axis))
+
+
+def columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, 2) array of the columns ``a`` and ``b`` (N,): ``np.column_stack([a, b])``
+    without its per-call conversions."""
+    out = np.empty((len(a), 2), dtype=np.result_type(a, b))
+    out[:, 0] = a
+    out[:, 1] = b
+    return out
+
+
+def clip(x: np.ndarray | float, lo: float, hi: float) -> np.ndarray:
+    """``np.clip(x, lo, hi)`` for lo <= hi (NaN stays NaN), as two ufunc calls instead of
+    clip's dispatch layers."""
+    return np.minimum(np.maximum(x, lo), hi)
+
+
+def nonzero1(mask: np.ndarray) -> np.ndarray:
+    """Indices of the true entries of a 1-D mask: ``np.flatnonzero`` without the ravel."""
+    return mask.nonzero()[0]
+
+
+def diff1(a: np.ndarray) -> np.ndarray:
+    """First difference of a 1-D array (``np.diff(a)``), or of the rows of a 2-D one
+    (``np.diff(a, axis=0)``)."""
+    return a[1:] - a[:-1]
