@@ -42,6 +42,7 @@ class ClockProbe:
             self.executor.spin_once(timeout_sec=0.05)
 
     def rate(self, seconds: float) -> float:
+        self.spin(1.0)            # what queued up while nobody spun is not this measurement
         self.samples.clear()
         self.spin(seconds)
         assert len(self.samples) >= 2, "no /clock"

@@ -29,13 +29,13 @@ def test_giant_topic_matches_ros2_topic_with_a_daemon(ros2, tmp_path):
         assert "/robot_1/plan [nav_msgs/msg/Path]" in reference.splitlines()
         mismatches = []
         for i in range(ROUNDS):
-            # both giant_topic calls at once: each listens to discovery for a few seconds
-            mine = [subprocess.Popen(["giant_topic", *args], env=ros2.env, text=True,
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-                    for args in (("list", "-t"), ("info", "/map"))]
-            got = [p.communicate(timeout=60) for p in mine]
-            want = [ros2.run("ros2", "topic", "list", "-t").stdout,
-                    ros2.run("ros2", "topic", "info", "/map").stdout]
+            # all four at once: each giant_topic listens to discovery for a few seconds
+            cmds = [["giant_topic", "list", "-t"], ["giant_topic", "info", "/map"],
+                    ["ros2", "topic", "list", "-t"], ["ros2", "topic", "info", "/map"]]
+            procs = [subprocess.Popen(c, env=ros2.env, text=True, stdout=subprocess.PIPE,
+                                      stderr=subprocess.PIPE) for c in cmds]
+            outs = [p.communicate(timeout=60) for p in procs]
+            got, want = outs[:2], [out for out, _ in outs[2:]]
             assert want == [reference, full], "the graph changed under the test"
             for what, (out, err), ref in zip(("list -t", "info /map"), got, want, strict=True):
                 if out != ref:

@@ -396,3 +396,26 @@ def test_ego_filter_restarts_on_an_absurd_twist_without_overflow() -> None:
     assert np.array_equal(ego.velocity, np.zeros(2))
     x, cov, why = ego.update(0.2, np.array([1.1, 2.0, 0.31]), np.array([0.5, 0.0]))
     assert why == "" and np.all(np.isfinite(x)) and np.all(np.isfinite(cov))
+
+
+def test_turn_terms_are_the_same_per_track_whatever_the_others_are() -> None:
+    """The coordinated-turn terms evaluate one formula per track (series near omega = 0);
+    a batch where every track is on one side of the switch, or on both, must give each
+    track what it gets alone, and the series must agree with the closed form at the switch."""
+    dt = 0.1
+    w = np.array([0.0, 3e-4, -2e-4, 0.5, -1.7, 1e-3])
+    batch = kalman._turn_terms(w, dt)
+    for k in range(len(w)):
+        alone = kalman._turn_terms(w[k:k + 1], dt)
+        for b, a in zip(batch, alone, strict=True):
+            assert b[k] == a[0]
+    # the series (just below the switch) and the closed form (above it) against the exact
+    # functions, written out independently
+    for wk in (0.99e-3, 0.5):
+        a = wk * dt
+        exact = (math.sin(a) / wk, (1.0 - math.cos(a)) / wk,
+                 (dt * math.cos(a) * wk - math.sin(a)) / wk ** 2,
+                 (dt * math.sin(a) * wk - (1.0 - math.cos(a))) / wk ** 2)
+        got = kalman._turn_terms(np.array([wk]), dt)[2:]
+        for e, g in zip(exact, got, strict=True):
+            assert g[0] == pytest.approx(e, rel=1e-6, abs=1e-12)

@@ -16,6 +16,7 @@ import math
 import re
 import signal
 import sys
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -219,15 +220,15 @@ def run(factory: Callable[..., Any], name: str, args: Sequence[str] | None = Non
         if node.context.ok():
             raise           # a real error; otherwise a message taken while shutting down
     finally:
-        # Ctrl-C under ros2 launch arrives twice (the terminal's and launch's own SIGINT): the
-        # second must not cut the orderly stop short (launch escalates to SIGTERM if it hangs).
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
-            if on_exit is not None:
-                with contextlib.suppress(Exception):   # the context may already be shut down
-                    on_exit(node)
-            node.destroy_node()
-            rclpy.try_shutdown()
-        finally:
-            signal.signal(signal.SIGINT, previous)
+        # Ctrl-C under ros2 launch arrives twice (the terminal's SIGINT and launch's own): the
+        # second must cut short neither the orderly stop nor the interpreter's exit after it,
+        # so SIGINT stays ignored from here on (SIGTERM still ends a stop that hangs, and
+        # launch escalates to it).
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if on_exit is not None:
+            with contextlib.suppress(Exception):   # the context may already be shut down
+                on_exit(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
     return code

@@ -62,7 +62,7 @@ def predict(xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, dt: float, m: IMMMod
     x0 = np.einsum("tij,tik->tjk", w, xm)
     d = xm[:, :, None, :] - x0[:, None, :, :]          # (T, i, j, 5)
     P0 = np.einsum("tij,tikl->tjkl", w, Pm) + np.einsum("tij,tijk,tijl->tjkl", w, d, d)
-    Q = np.broadcast_to(m.Q[None], (t, nm, NX, NX)).reshape(-1, NX, NX)
+    Q = np.concatenate([m.Q] * t)  # (T * M, 5, 5): each track's modes in turn
     xp, Pp = kalman.predict(x0.reshape(-1, NX), P0.reshape(-1, NX, NX), dt, Q, m.omega_max)
     return xp.reshape(t, nm, NX), Pp.reshape(t, nm, NX, NX), c
 
@@ -79,13 +79,14 @@ def update(xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, z: np.ndarray, R: np.
     xf, Pf = xm.reshape(-1, NX), Pm.reshape(-1, NX, NX)
     S = Pf[:, :2, :2] + RR
     nu = zz - xf[:, :2]
-    d2 = np.einsum("ki,kij,kj->k", nu, kalman.inv2(S), nu)
+    Si = kalman.inv2(S)
+    d2 = np.einsum("ki,kij,kj->k", nu, Si, nu)
     det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
     loglik = (-0.5 * d2 - 0.5 * np.log(np.maximum(det, 1e-300))).reshape(k, nm)
     loglik -= loglik.max(axis=1, keepdims=True)
     post = mu * np.exp(loglik)
     post /= np.maximum(post.sum(axis=1, keepdims=True), 1e-300)
-    xn, Pn = kalman.update(xf, Pf, zz, RR)
+    xn, Pn = kalman.update(xf, Pf, zz, RR, Si)
     return xn.reshape(k, nm, NX), Pn.reshape(k, nm, NX, NX), post
 
 

@@ -108,13 +108,17 @@ def mahalanobis2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray) -> 
     return np.einsum("tmi,tmij,tmj->tm", nu, Si, nu)
 
 
-def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray]:
-    """Kalman update of K tracks with one position measurement each (Joseph form)."""
+def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
+           S_inv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Kalman update of K tracks with one position measurement each (Joseph form).
+
+    ``S_inv``: the inverse innovation covariances ``inv2(P[:, :2, :2] + R)`` when the caller
+    has them already (the IMM needs them for its mode likelihoods)."""
     if len(x) == 0:
         return x, P
-    S = P[:, :2, :2] + R
-    K = P[:, :, :2] @ inv2(S)
+    if S_inv is None:
+        S_inv = inv2(P[:, :2, :2] + R)
+    K = P[:, :, :2] @ S_inv
     xn = x + np.einsum("kij,kj->ki", K, z - x[:, :2])
     # I - K H: H picks x and y, so K H is K in the first two columns and zeros elsewhere.
     IKH = np.repeat(_EYE[None], len(x), axis=0)

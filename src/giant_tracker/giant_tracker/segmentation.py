@@ -124,13 +124,17 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     index = np.arange(m)
     closest = pts.xy[np.minimum.reduceat(np.where(pts.rng == rmin[label], index, m), starts)]
 
-    rel = centroid - pts.origin
-    cdist = np.maximum(norm(rel, axis=1), 1e-9)
+    def centroid_bearing_std() -> np.ndarray:
+        """A centroid's bearing uncertainty: the beam spacing or the cluster's angular size."""
+        cdist = np.maximum(norm(centroid - pts.origin, axis=1), 1e-9)
+        return np.maximum(increment, extent / cdist) / math.sqrt(12.0)
+
     centre = centroid
     is_disc = np.zeros(len(starts), dtype=bool)
     misfit = np.zeros(len(starts))
-    bearing_std = np.maximum(increment, extent / cdist) / math.sqrt(12.0)
-    if disc_radius > 0.0 and increment > 0.0:
+    if disc_radius <= 0.0 or increment <= 0.0:
+        bearing_std = centroid_bearing_std()
+    else:
         r = disc_radius
         th_first = np.arctan2(pts.dir[starts, 1], pts.dir[starts, 0])
         off = (index - starts[label]) * increment  # beam angle - first beam's angle
@@ -163,9 +167,12 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         disc = pts.origin + dc[:, None] * columns(np.cos(phi), np.sin(phi))
         # Wider clusters are not one disc (two robots side by side, a box): keep the centroid.
         is_disc = extent <= 3.0 * r
-        centre = np.where(is_disc[:, None], disc, centroid)
-        bearing_std = np.where(is_disc, np.maximum(width, 0.1 * increment) / math.sqrt(12.0),
-                               bearing_std)
+        bearing_std = np.maximum(width, 0.1 * increment) / math.sqrt(12.0)
+        if is_disc.all():
+            centre = disc
+        else:
+            centre = np.where(is_disc[:, None], disc, centroid)
+            bearing_std = np.where(is_disc, bearing_std, centroid_bearing_std())
         resid = norm(pts.xy - disc[label], axis=1) - r
         sig2 = (sigma_frac * pts.rng) ** 2 + 0.03 ** 2
         misfit = np.add.reduceat(resid * resid / sig2, starts) / count

@@ -364,8 +364,9 @@ class Tracker:
             pairs, _, _ = associate(d2, dist, a.gate_chi2, a.gate_max_m)
             if len(pairs):
                 ti, mi = pairs[:, 0], pairs[:, 1]
-                Xm[ti], Pm[ti], mu[ti] = imm.update(Xm[ti], Pm[ti], mu[ti], z[mi], R[mi])
-                X[ti], P[ti] = imm.combine(Xm[ti], Pm[ti], mu[ti])
+                xu, pu, mu_u = imm.update(Xm[ti], Pm[ti], mu[ti], z[mi], R[mi])
+                Xm[ti], Pm[ti], mu[ti] = xu, pu, mu_u
+                X[ti], P[ti] = imm.combine(xu, pu, mu_u)
                 matched[mi] = ti
                 offset = cl.closest[mi] - z[mi]
                 is_disc, seen_free = cl.is_disc[mi].tolist(), free[mi].tolist()
@@ -494,15 +495,13 @@ class Tracker:
         pos_var = (0.5 * (P[:, 0, 0] + P[:, 1, 1])).tolist()
         vel_var = (0.5 * (P[:, 2, 2] + P[:, 3, 3])).tolist()
         omega = x[:, 4].tolist()
-        out = []
-        for k, tr in enumerate(live):
-            out.append(TrackOutput(
-                id=tr.id, point=point[k], centre=centre[k], velocity=vel[k], omega=omega[k],
-                velocity_robot=vel_robot[k], range_m=rng[k],
-                bearing_rad=wrap(math.atan2(rel[k, 1], rel[k, 0]) - ego[2]),
-                age_s=t - tr.born_t,
-                pos_std=math.sqrt(max(pos_var[k], 0.0)),
-                vel_std=math.sqrt(max(vel_var[k], 0.0)),
-                coasting=tr.last_t != t))
-        return out
+        heading = ego[2]
+        return [TrackOutput(
+            id=tr.id, point=pt, centre=ce, velocity=ve, omega=om, velocity_robot=vr, range_m=rg,
+            bearing_rad=wrap(math.atan2(ry, rx) - heading), age_s=t - tr.born_t,
+            pos_std=math.sqrt(max(pv, 0.0)), vel_std=math.sqrt(max(vv, 0.0)),
+            coasting=tr.last_t != t)
+            for tr, pt, ce, ve, om, vr, rg, (rx, ry), pv, vv in zip(
+                live, point, centre, vel, omega, vel_robot, rng, rel.tolist(), pos_var, vel_var,
+                strict=True)]
 

@@ -32,11 +32,6 @@ def clip(x: np.ndarray | float, lo: float, hi: float) -> np.ndarray:
     return np.minimum(np.maximum(x, lo), hi)
 
 
-def nonzero1(mask: np.ndarray) -> np.ndarray:
-    """Indices of the true entries of a 1-D mask: ``np.flatnonzero`` without the ravel."""
-    return mask.nonzero()[0]
-
-
 def diff1(a: np.ndarray) -> np.ndarray:
     """First difference of a 1-D array (``np.diff(a)``), or of the rows of a 2-D one
     (``np.diff(a, axis=0)``)."""

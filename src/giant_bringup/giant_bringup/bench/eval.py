@@ -15,14 +15,17 @@ the whole 120 s, neighbours from the 40 LiDAR trackers: the worst case of the ha
 the trackers (1200 steps x 40 robots), the policy's own cost excluded -- an upper bound for a
 tracker-fed method whose robots all get stuck.
 
-``table``: an ESTIMATE of ``giant_eval --table --episodes 20 --workers 2``. A sample of
-``GIANT_BENCH_EVAL_SAMPLE`` episodes (default 1, seeds 0..) of EVERY cell of the table is run
-on ``GIANT_BENCH_EVAL_WORKERS`` (default 2) worker processes through the table's own runner,
-so each episode's time includes the contention of two workers on two cores; the estimate is
-sum over cells of (mean sampled episode time x 20) / workers -- perfect load balance assumed
-(the runner starts the heaviest episodes first). Episode lengths vary with the seed, so the
-real figure is the full run; this only says roughly how long it will take. Set
-``GIANT_BENCH_EVAL_TABLE=0`` to skip it (it costs about 1/20 of the table).
+``table``: an ESTIMATE of ``giant_eval --table --workers 2``. A sample of
+``GIANT_BENCH_EVAL_SAMPLE`` episodes (default 1) of EVERY cell of the table -- both blocks,
+without and with the safety layer, and the ablation -- is run on ``GIANT_BENCH_EVAL_WORKERS``
+(default 2) worker processes through the table's own runner, so each episode's time includes
+the contention of two workers on two cores. The sampled seeds are the first of the
+DEVELOPMENT split (``evaluation.splits``): timing is a look at episodes, and the test split is
+for the table alone. The estimate is sum over cells of (mean sampled episode time x the
+cell's episode count, ``table.cell_episodes``) / workers -- perfect load balance assumed (the
+runner starts the heaviest episodes first). Episode lengths vary with the seed, so the real
+figure is the full run; this only says roughly how long it will take. Set
+``GIANT_BENCH_EVAL_TABLE=0`` to skip it.
 
 A method whose model is missing (ablation models not trained yet, DRL-Nav before its model
 is shipped) is listed under ``missing`` with the reason and left out of both figures.
@@ -38,12 +41,12 @@ import numpy as np
 from giant_experiments.evaluation.harness import EpisodeSpec, run_episode
 from giant_experiments.evaluation.methods import DEFAULT_NEIGHBOURS, make_policy
 from giant_experiments.evaluation.runner import Job, run_jobs, unavailable
-from giant_experiments.evaluation.table import TABLE_METHODS, grid_cells, paper
+from giant_experiments.evaluation.splits import first_seed
+from giant_experiments.evaluation.table import TABLE_METHODS, cell_episodes, grid_cells, paper
 
-EPISODES_PER_CELL = 20
 TABLE_WORKERS = 2
 TARGET_EPISODE_S = 60.0
-TARGET_TABLE_MIN = 60.0
+TARGET_TABLE_MIN = 120.0  # issue 20: the whole table in at most 2 hours on this machine
 
 
 def _env_int(name: str, default: int) -> int:
@@ -92,7 +95,9 @@ def table_estimate(available: list[str], sample: int, workers: int) -> dict:
     cells = grid_cells([m for m in TABLE_METHODS if m in available],
                        {m: DEFAULT_NEIGHBOURS[m] for m in DEFAULT_NEIGHBOURS})
     cells = [c for c in cells if c.method in available]
-    jobs = [Job(c.key, c.method, None, EpisodeSpec(c.scenario, c.agents, s, c.neighbours))
+    seed = first_seed("dev")
+    jobs = [Job(c.key, c.method, None, EpisodeSpec(c.scenario, c.agents, seed + s, c.neighbours,
+                                                   safety=c.safety))
             for c in cells for s in range(sample)]
     t = time.perf_counter()
     walls: dict[str, list[float]] = defaultdict(list)
@@ -106,16 +111,18 @@ def table_estimate(available: list[str], sample: int, workers: int) -> dict:
             cpus[r["key"]].append(r["cpu_s"])
     sample_wall = time.perf_counter() - t
     per_cell = {k: sum(v) / len(v) for k, v in walls.items()}
-    est_min = EPISODES_PER_CELL * sum(per_cell.values()) / TABLE_WORKERS / 60.0
-    est_cpu_min = (EPISODES_PER_CELL * sum(sum(v) / len(v) for v in cpus.values())
-                   / TABLE_WORKERS / 60.0)
+    cpu_cell = {k: sum(v) / len(v) for k, v in cpus.items()}
+    episodes = {c.key: cell_episodes(c) for c in cells}
+    est_min = sum(episodes[k] * v for k, v in per_cell.items()) / TABLE_WORKERS / 60.0
+    est_cpu_min = sum(episodes[k] * v for k, v in cpu_cell.items()) / TABLE_WORKERS / 60.0
     by_method: dict[str, float] = defaultdict(float)
     for c in cells:
-        by_method[c.method] += EPISODES_PER_CELL * per_cell.get(c.key, 0.0) / 60.0
+        by_method[c.method] += episodes[c.key] * per_cell.get(c.key, 0.0) / 60.0
     return {
-        "note": (f"ESTIMATE from {sample} sampled episode(s) per cell on {workers} workers "
-                 f"(x{EPISODES_PER_CELL} episodes / {TABLE_WORKERS} workers, perfect balance "
-                 "assumed); the real figure is the full giant_eval --table run"),
+        "note": (f"ESTIMATE from {sample} sampled episode(s) per cell (dev seeds from {seed}) "
+                 f"on {workers} workers (x each cell's episode count / {TABLE_WORKERS} "
+                 "workers, perfect balance assumed); the real figure is the full "
+                 "giant_eval --table run"),
         "cells": len(cells), "sampled_episodes": len(jobs), "sample_wall_s": round(sample_wall, 1),
         "estimate_min": round(est_min, 1),
         # From the episodes' CPU time instead of their wall time: on a loaded machine (the
@@ -124,6 +131,7 @@ def table_estimate(available: list[str], sample: int, workers: int) -> dict:
         "target_met": est_min <= TARGET_TABLE_MIN,
         "worker_min_by_method": {m: round(v, 1) for m, v in by_method.items()},
         "episode_s_by_cell": {k: round(v, 2) for k, v in per_cell.items()},
+        "episodes_by_cell": episodes,
         "failed": failed,
     }
 
