@@ -76,6 +76,9 @@ def test_launch_starts_the_whole_stack(ros2, launched):
     assert r.returncode == 0 and r.stdout.strip() == "String value is: inf", r.stdout + r.stderr
     r = ros2.run("ros2", "param", "get", "/robot_1/local_nav_node", "sync_inputs")
     assert r.stdout.strip() == "Boolean value is: True", r.stdout + r.stderr
+    # the parameter files stay beside the launch's logs, one per node process
+    files = {p.name for p in (ros2.tmp / "ros_log").glob("*/params/*.yaml")}   # and latest/
+    assert len(files) == 10 and "sim_node.yaml" in files and "tracker_node_robot_2.yaml" in files
 
 
 def test_plan_is_latched_while_paused(ros2, launched):

@@ -11,8 +11,9 @@ A thin mirror of the runner: the launch arguments are giant_bringup's options (`
 space-separated) plus ``variant``; they go through ``giant_bringup.stack.config`` and
 ``giant_bringup.stack.layout.child_specs``, so the processes, namespaces, grouping and
 parameters are the runner's. Each node gets the runner's parameter file
-(``layout.params_document``: strings quoted), not a dict: launch_ros writes a dict as unquoted
-YAML, and rcl then types a string such as ``no_return: inf`` as a double.
+(``layout.params_document``: strings quoted; kept in ``params/`` of the launch's log
+directory), not a dict: launch_ros writes a dict as unquoted YAML, and rcl then types a
+string such as ``no_return: inf`` as a double.
 
 Every node is required: when one exits, for whatever reason, the launch stops the others
 and ends (as the runner ends an episode whose child died). What only the runner does --
@@ -24,10 +25,9 @@ once the episode is over (``param:=sim.exit_when_done=true`` ends the launch ins
 from __future__ import annotations
 
 import shlex
-import shutil
-import tempfile
 from pathlib import Path
 
+import launch.logging
 import yaml
 from launch.actions import (
     DeclareLaunchArgument,
@@ -36,7 +36,7 @@ from launch.actions import (
     SetEnvironmentVariable,
     Shutdown,
 )
-from launch.event_handlers import OnProcessExit, OnShutdown
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -90,9 +90,11 @@ def _nodes(context):
         config = str(config_dir())
     except (ConfigError, ScenarioError, ModelError, yaml.YAMLError) as e:
         raise RuntimeError(f"giant.launch.py: {e}") from e
-    params_dir = Path(tempfile.mkdtemp(prefix="giant_launch_"))
-    actions = [RegisterEventHandler(OnShutdown(
-        on_shutdown=lambda event, ctx: shutil.rmtree(params_dir, ignore_errors=True)))]
+    # beside this launch's logs ("All log files can be found below ..."), as the runner keeps
+    # them beside its own: what each node was given stays there to read
+    params_dir = Path(launch.logging.launch_config.log_dir) / "params"
+    params_dir.mkdir(parents=True, exist_ok=True)
+    actions = []
     for s in specs:
         params = params_dir / f"{s.kind.node_name}{'_' + s.namespace if s.namespace else ''}.yaml"
         params.write_text(params_document(s))

@@ -73,6 +73,9 @@ def condition(name: str, params: list[str], episodes: int, out: Path) -> dict:
     return {"params": params, "exit_code": doc["exit_code"], "exit_reason": doc.get("exit_reason"),
             "success_rate": m.get("success_rate"), "collision_rate": m.get("collision_rate"),
             "stuck_rate": m.get("stuck_rate"), "robots": m.get("robots"),
+            "episodes": m.get("episodes"),
+            **{k: m.get(k) for k in ("success_rate_ci95", "collision_rate_ci95",
+                                     "stuck_rate_ci95")},
             "final_goal_distance_mean_m": round(sum(dist) / len(dist), 4) if dist else None,
             "final_goal_distance_max_m": round(max(dist), 4) if dist else None}
 

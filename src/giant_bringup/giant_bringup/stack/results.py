@@ -22,7 +22,12 @@ from giant_common.atomic import write_json
 from giant_common.provenance import stamp
 from giant_common.robot import shared_params
 from giant_experiments.evaluation.harness import plan_paths
-from giant_experiments.evaluation.metrics import RobotRecord, aggregate, robot_records
+from giant_experiments.evaluation.metrics import (
+    RobotRecord,
+    aggregate,
+    bootstrap_intervals,
+    robot_records,
+)
 from giant_sim.episode_status import EpisodeStatus
 from giant_sim.render import render_gif, render_png
 from giant_sim.scenarios import Scenario
@@ -87,10 +92,12 @@ def score(final: EpisodeStatus, sc: Scenario, max_time_s: float) -> list[RobotRe
 
 
 def summary_of(episodes: list[EpisodeResult]) -> dict:
-    """Aggregate metrics over the complete episodes (as giant_eval's rows)."""
+    """Aggregate metrics over the complete episodes (as giant_eval's rows), each with its 95 %
+    bootstrap interval over episodes (degenerate with one episode)."""
     done = [e for e in episodes if e.outcome == COMPLETE]
     recs = [r for e in done for r in e.records]
-    return {"episodes": len(done), **aggregate(recs)}
+    return {"episodes": len(done), **aggregate(recs),
+            **bootstrap_intervals([e.records for e in done])}
 
 
 def render(result: EpisodeResult, sc: Scenario, png: Path | None, gif: Path | None) -> dict:
