@@ -51,7 +51,7 @@ from giant_local_nav.observation import ObservationConfig
 from giant_local_nav.onnx_policy import OnnxPolicy, expected_signature
 from giant_local_nav.params import NODE_NAME, LocalNavParams, local_nav_params
 from giant_local_nav.safety import SafetyLayer
-from giant_local_nav.validation import check_frame, check_quaternion
+from giant_local_nav.validation import check_beam_count, check_frame, check_quaternion
 
 _LATCHED = latched_qos()
 # robot.yaml's constants the node declares too (a robot may differ from the fleet's file)
@@ -219,8 +219,12 @@ class LocalNavNode(Node):
         t = self._stamp(msg.header.stamp)
         if self.sync is not None and not self.sync.is_new(i, t):
             return          # lockstep re-send of a scan already answered or held
+        raw = np.asarray(msg.ranges, dtype=np.float32)
+        # The message as sent must be consistent before it is moved to the robot's centre.
+        check_beam_count(raw.shape[-1], float(msg.angle_min), float(msg.angle_increment),
+                         float(msg.angle_max))
         ranges, a0, inc = scan_about_centre(
-            self.localisation.mount, np.asarray(msg.ranges, dtype=np.float32), msg.angle_min,
+            self.localisation.mount, raw, msg.angle_min,
             msg.angle_increment, msg.range_min, msg.range_max, self.scan_layout)
         self.nav.set_scan(i, ranges, a0, inc, msg.range_min, msg.range_max, t,
                           angle_max=a0 + inc * (len(ranges) - 1))
