@@ -133,7 +133,7 @@ def test_sigint_ends_the_launch_with_no_process_left(launched):
     # or, when a node's exit is handled first, the required-node shutdown. Either way the
     # whole launch ends cleanly, which is what the rest checks.
     assert ("user interrupted with ctrl-c (SIGINT)" in text
-            or "required node" in text), text[-4000:]
+            or "was required: shutting down launched system" in text), text[-4000:]
     assert "SIGKILL" not in text and "SIGTERM" not in text, text[-4000:]
     assert not group_alive(launched.proc.pid)
     # every node stopped cleanly, none was killed or crashed on the way out
