@@ -28,6 +28,7 @@ setup(
         "console_scripts": [
             "giant_train = giant_experiments.training.train:main",
             "giant_eval = giant_experiments.evaluation.cli:main",
+            "giant_curve = giant_experiments.training.curve:main",
         ],
     },
 )

@@ -314,7 +314,7 @@ def test_giant_train_variant_exports_model_and_card(tmp_path):
                  "bc.rollout_steps=2", "--set", "bc.minibatch=16", "--set",
                  "ppo.rollout_steps=4", "--set", "ppo.minibatch=16", "--set", "ppo.epochs=1",
                  "--set", "ppo.critic_warmup_updates=1", "--set", "ppo.robot_steps=30",
-                 "--set", "threads=1"])
+                 "--set", "threads=1", "--set", "snapshot_every_s=0"])
     assert code == 0
     card = (out / "drl_nav.md").read_text()
     for text in ("variant: `drl_nav`", "--variant drl_nav", "seed: 0",

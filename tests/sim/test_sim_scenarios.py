@@ -19,6 +19,9 @@ R = shared_params().robot.radius
 TRAINING = {"random": 25, "circle": 24, "plus": 4, "doorway": 5, "room": 8, "hallway": 8}
 EVALUATION = {"circle_eval": (10, 20, 40), "doorway_eval": (5, 10, 15),
               "corridor_eval": (8, 12, 16), "random_eval": (10, 20, 40)}
+# at the evaluation's 15 m scale: training-only (train.yaml) and development-only (dev suite)
+LARGE = {"doorway_train": (5, 16), "room_train": (8, 16), "dev_door_wide": (18,),
+         "dev_door_narrow_crowd": (20,), "dev_room_walls": (20,)}
 
 
 def check_valid(sc):
@@ -30,7 +33,7 @@ def check_valid(sc):
 
 
 def test_all_scenarios_are_listed():
-    assert set(scenario_names()) == set(TRAINING) | set(EVALUATION)
+    assert set(scenario_names()) == set(TRAINING) | set(EVALUATION) | set(LARGE)
 
 
 @pytest.mark.parametrize("name,count", sorted(TRAINING.items()))
@@ -41,7 +44,7 @@ def test_training_scenarios(name, count):
         check_valid(sc)
 
 
-@pytest.mark.parametrize("name,counts", sorted(EVALUATION.items()))
+@pytest.mark.parametrize("name,counts", sorted({**EVALUATION, **LARGE}.items()))
 def test_evaluation_scenarios(name, counts):
     for n in counts:
         sc = load_scenario(name, agents=n, seed=n)

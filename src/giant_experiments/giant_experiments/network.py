@@ -58,6 +58,15 @@ class NetConfig:
     trunk: int = 256
     log_std_init: float = -1.0
 
+    def scaled(self, factor: float) -> NetConfig:
+        """Every width times ``factor`` (at least 1): a lighter critic costs the PPO update
+        less; the value only has to rank states, not drive."""
+        if factor == 1.0:
+            return self
+        w = lambda n: max(1, int(round(n * factor)))  # noqa: E731
+        return NetConfig(w(self.conv_channels), w(self.lidar_features), w(self.node_hidden),
+                         w(self.attention_dim), w(self.trunk), self.log_std_init)
+
 
 class MaxPool2x(nn.Module):
     """Max-pool by 2 along the beams, as 2-D pooling of a (B, C, 1, L) view.
@@ -255,14 +264,15 @@ class GiantCritic(ValueCritic):
 
 
 class ActorCritic(ActorCriticPair):
-    """The GIANT PPO pair: actor and critic with identical structure and separate weights."""
+    """The GIANT PPO pair: actor and critic with the same structure and separate weights;
+    ``critic`` may give the critic other (smaller) widths than the actor's ``cfg``."""
 
     def __init__(self, variant: str = "giant", obs: ObservationConfig | None = None,
-                 cfg: NetConfig | None = None) -> None:
+                 cfg: NetConfig | None = None, critic: NetConfig | None = None) -> None:
         obs = obs or ObservationConfig.default()
         cfg = cfg or NetConfig()
         check_variant(variant)
-        super().__init__(GiantActor(variant, obs, cfg), GiantCritic(variant, obs, cfg))
+        super().__init__(GiantActor(variant, obs, cfg), GiantCritic(variant, obs, critic or cfg))
 
 
 def as_tensors(obs: dict, device: torch.device | str = "cpu") -> dict[str, torch.Tensor]:

@@ -119,24 +119,29 @@ def products_seconds(products: Counter[Product], dtypes: tuple[torch.dtype, ...]
                for p, count in products.items())
 
 
-def matmul_bound(model, obs: dict[str, torch.Tensor], epochs: int, repeats: int = 5) -> dict:
+def matmul_bound(model, obs: dict[str, torch.Tensor], epochs: int, repeats: int = 5,
+                 bf16: bool = True) -> dict:
     """Upper bounds on the update's robot-steps/s from its matrix products alone.
 
     ``obs`` is one real minibatch (its size sets the product shapes); a robot-step costs
-    ``epochs`` forward + backward passes of actor and critic.
+    ``epochs`` forward + backward passes of actor and critic. ``bf16=False`` times float32
+    only (``best`` is then float32's): where the CPU has no bfloat16 arithmetic, its
+    emulation is tens of times slower and timing it takes minutes.
     """
     batch = len(next(iter(obs.values())))
     products = update_products(model, obs)
     gflop = sum(c * p.flops for p, c in products.items()) / 1e9
     out = {"minibatch": batch, "products": int(sum(products.values())),
            "gflop_per_minibatch": round(gflop, 2)}
-    kinds = {"bf16": (torch.bfloat16,), "fp32": (torch.float32,),
-             "best": (torch.bfloat16, torch.float32)}
+    kinds = ({"bf16": (torch.bfloat16,), "fp32": (torch.float32,),
+              "best": (torch.bfloat16, torch.float32)} if bf16 else
+             {"fp32": (torch.float32,), "best": (torch.float32,)})
     for name, dtypes in kinds.items():
         s = products_seconds(products, dtypes, repeats)
         out[f"{name}_ms_per_minibatch"] = round(1e3 * s, 1)
         out[f"{name}_robot_steps_per_s"] = round(batch / (epochs * s), 1)
     big = Product(4096, 1024, 1024)
-    for name, dtype in (("bf16", torch.bfloat16), ("fp32", torch.float32)):
+    peaks = {"bf16": torch.bfloat16, "fp32": torch.float32} if bf16 else {"fp32": torch.float32}
+    for name, dtype in peaks.items():
         out[f"{name}_peak_gflop_per_s"] = round(big.flops / _seconds(big, dtype, repeats) / 1e9)
     return out

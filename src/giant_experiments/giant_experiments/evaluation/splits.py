@@ -8,6 +8,9 @@ recipe, a checkpoint choice -- was chosen by looking at those episodes. So:
   (``giant_eval --table``) and every figure in the README use these, and nothing else.
   Never tune on them.
 * ``dev``: seeds >= ``DEV_FIRST_SEED``. Everything that is tuned, compared or chosen.
+* ``train``: training worlds (``giant_train``) never take a seed of the test split, nor
+  the low dev seeds (``DEV_FIRST_SEED`` .. ``TRAIN_MIN_SEED - 1``) that development suites
+  and checkpoint selection evaluate on: a policy is never scored on a layout it trained on.
 * Seeds below ``TEST_FIRST_SEED`` belong to neither: the table and the tuning of earlier
   versions used them (table seeds 0-19, the progress checker's 100-129, 300-307), so they
   are not held out any more. Unit tests and smoke runs may use them; no figure does.
@@ -20,6 +23,9 @@ from __future__ import annotations
 
 TEST_FIRST_SEED = 10_000
 DEV_FIRST_SEED = 100_000
+TRAIN_MIN_SEED = 2 ** 20
+"""Training layouts draw seeds below ``TEST_FIRST_SEED`` or from here on (``training_seed``);
+development evaluation uses seeds ``DEV_FIRST_SEED`` .. ``TRAIN_MIN_SEED - 1``."""
 SPLITS = ("test", "dev")
 
 SPLIT_RULE = (
@@ -66,3 +72,13 @@ def refuse_tuning_on_test(seeds: list[int] | range, tool: str) -> None:
     if bad:
         raise ValueError(f"{tool} tunes or chooses, so it must use development seeds only "
                          f"(>= {DEV_FIRST_SEED}); got seed {bad[0]}")
+
+
+def training_seed(rng) -> int:
+    """A layout seed for a training world from ``rng`` (a numpy Generator): uniform on
+    [0, 2**31) but never in TEST_FIRST_SEED .. TRAIN_MIN_SEED - 1 (redrawn; 0.05 % of draws),
+    so no training world is a test or development-suite episode."""
+    while True:
+        s = int(rng.integers(2 ** 31))
+        if not TEST_FIRST_SEED <= s < TRAIN_MIN_SEED:
+            return s

@@ -84,6 +84,8 @@ class PPOConfig(Checked):
     critic_warmup_updates: int = param(5, check=NON_NEGATIVE)
     robot_steps: float = param(2e6, check=NON_NEGATIVE)
     init_log_std: float = param(-2.3, check=FINITE)
+    critic_scale: float = param(1.0, check=in_range(0.05, 1.0),
+                                note="critic widths x this (1 = the actor's, the paper's)")
 
 
 @dataclass
@@ -109,7 +111,13 @@ class TrainConfig(Checked):
     reward: RewardConfig = field(default_factory=RewardConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     bc: BCConfig = field(default_factory=BCConfig)
+    max_wall_h: float = param(0.0, check=NON_NEGATIVE,
+                              note="stop when training wall time (over all resumes) reaches "
+                                   "this many hours; 0 = only the robot-step budgets")
     checkpoint_every: int = param(10, check=AT_LEAST_ONE)
+    snapshot_every_s: float = param(0.0, check=NON_NEGATIVE,
+                                    note="training wall seconds between actor snapshots for "
+                                         "the learning curve; 0 = none")
     output_dir: str = param("results/train", check=non_empty("results/train"))
 
     def to_dict(self) -> dict[str, Any]:

@@ -38,6 +38,7 @@ from giant_sim.occupancy import occupancy_grid
 from giant_sim.scenarios import Scenario, ScenarioError, load_scenario
 from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
 
+from giant_experiments.evaluation.splits import training_seed
 from giant_experiments.training.config import TrainConfig
 from giant_experiments.training.tasks import (
     DrlNavTask,
@@ -148,9 +149,10 @@ class VecNavEnv:
         for _ in range(20):
             name = str(self.rng.choice(self.ec.scenarios))
             lo, hi = self.ec.robots.get(name, [1, self.N])
-            n = int(self.rng.integers(lo, min(hi, self.N) + 1))
+            # a world with fewer slots than the range's low end takes as many as it has
+            n = int(self.rng.integers(min(lo, self.N), min(hi, self.N) + 1))
             try:
-                return load_scenario(name, agents=n, seed=int(self.rng.integers(2 ** 31)))
+                return load_scenario(name, agents=n, seed=training_seed(self.rng))
             except ScenarioError:
                 continue
         raise RuntimeError("could not lay out a training scenario in 20 tries")

@@ -117,8 +117,9 @@ class GiantTask:
     graph of ground-truth discs (with the perception noise), the paper's reward (eq. 4-6)."""
 
     def __init__(self, variant: str, rewards: RewardConfig, params: SharedParams,
-                 obs_cfg: ObservationConfig | None = None) -> None:
+                 obs_cfg: ObservationConfig | None = None, critic_scale: float = 1.0) -> None:
         self.variant = variant
+        self.critic_scale = critic_scale
         self.obs_cfg = obs_cfg or ObservationConfig.default()
         self.model_file = variants.variant(variant, variants.GIANT_VARIANTS).model_file
         self.rewards = rewards
@@ -142,9 +143,11 @@ class GiantTask:
                       step.positions, step.targets, d_min)
 
     def build_model(self) -> ActorCriticPair:
-        from giant_experiments.network import ActorCritic
+        from giant_experiments.network import ActorCritic, NetConfig
 
-        return ActorCritic(self.variant, self.obs_cfg)
+        # getattr: a task pickled in an older checkpoint has no critic_scale (full critic)
+        return ActorCritic(self.variant, self.obs_cfg,
+                           critic=NetConfig().scaled(getattr(self, "critic_scale", 1.0)))
 
     def card_sections(self) -> dict[str, dict]:
         return {}
@@ -203,4 +206,4 @@ def make_task(cfg: TrainConfig, params: SharedParams,
     """The task of ``cfg.variant`` (``obs_cfg`` overrides its default input layout)."""
     if cfg.variant == DRL_NAV:
         return DrlNavTask(load_drl_nav_config(), params, obs_cfg)
-    return GiantTask(cfg.variant, cfg.reward, params, obs_cfg)
+    return GiantTask(cfg.variant, cfg.reward, params, obs_cfg, cfg.ppo.critic_scale)

@@ -22,25 +22,46 @@ curves and, at the end, the exported ONNX model with its model card are written 
 Each run (a start or a resume) appends its provenance stamp (CPU, date, commit, command) to
 ``<output_dir>/provenance.jsonl``, since the log's wall times and steps/s depend on the
 machine, and a model trained across resumes may span several commits.
+
+Checkpoint selection on the development split (``snapshot_every_s > 0``): each time the
+training wall time passes the next multiple of ``snapshot_every_s``, and once when training
+ends, the actor is exported and scored on the dev suite (``dev_suite``,
+``config/dev_suite.yaml``; development seeds only, issue 20's rule). The evaluation's time
+is kept out of ``wall_s`` (``eval_s`` instead), so the curve's hours are training hours.
+Each evaluation appends a row to ``<output_dir>/dev_curve.csv`` (``giant_curve`` plots and
+compares runs); the best-scoring snapshot is kept as ``best.onnx`` with ``best.json`` and
+every other snapshot file is deleted. The bookkeeping, and the suite itself, live in the
+checkpointed state, so they survive ``--resume``. The shipped model is the best snapshot, not
+the last update: the last one is one noisy PPO iterate, and nothing but a held-out score
+says which is better.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
+import dataclasses
+import hashlib
 import json
+import math
+import os
 import signal
 import sys
+import threading
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from giant_common.atomic import write_figure, write_text
+from giant_common.atomic import write_bytes, write_figure, write_json, write_text
 from giant_common.provenance import stamp
 
+from giant_common.config import ConfigError
 from giant_experiments.network import as_tensors, export_onnx
+from giant_experiments.training import curve, dev_suite
 from giant_experiments.training.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from giant_experiments.training.config import (
     TRAIN_VARIANTS,
@@ -95,8 +116,9 @@ class Trainer:
     """Owns the environment, the networks and the loop; ``run`` trains to the budgets."""
 
     def __init__(self, cfg: TrainConfig, out: Path, device: torch.device,
-                 task: Task | None = None) -> None:
+                 task: Task | None = None, suite: dev_suite.DevSuite | None = None) -> None:
         self.cfg, self.out, self.device = cfg, out, device
+        self.suite = suite          # the dev suite; config/dev_suite.yaml when first needed
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.env = VecNavEnv(cfg, seed=cfg.seed, task=task)
@@ -106,7 +128,9 @@ class Trainer:
         self.opt_bc = torch.optim.Adam(self.model.actor.parameters(), lr=cfg.bc.lr)
         self.state: dict[str, Any] = {"update": 0, "bc_steps": 0, "ppo_steps": 0,
                                       "ppo_updates": 0, "wall_s": 0.0}
+        self._snapshot_defaults()
         self.interrupted = False
+        self._eval_pid = os.getpid()
         self.bc_buffer: ReplayBuffer | None = None   # not checkpointed (hundreds of MB)
 
     # ------------------------------------------------------------------ persistence
@@ -133,6 +157,16 @@ class Trainer:
         self.rng.bit_generator.state = payload["rng"]
         torch.set_rng_state(payload["torch_rng"])
         self.env = payload["env"]
+        self._snapshot_defaults()
+
+    def _snapshot_defaults(self) -> None:
+        """The dev-snapshot bookkeeping (absent from checkpoints written before it)."""
+        st = self.state
+        st.setdefault("eval_s", 0.0)             # dev-suite evaluation time, not in wall_s
+        st.setdefault("next_snapshot_s", None)   # training wall time of the next snapshot
+        st.setdefault("last_snapshot_update", None)
+        st.setdefault("dev_curve", [])           # the rows of dev_curve.csv
+        st.setdefault("best", None)              # best.json: the best-scoring snapshot
 
     # ------------------------------------------------------------------ one update
     @torch.no_grad()
@@ -232,7 +266,10 @@ class Trainer:
                 **stats}
 
     def done(self) -> bool:
-        return self.state["ppo_steps"] >= self.cfg.ppo.robot_steps
+        """The PPO budget is spent, or the wall-clock cap (``max_wall_h``) is reached."""
+        cap = self.cfg.max_wall_h
+        return (self.state["ppo_steps"] >= self.cfg.ppo.robot_steps
+                or (cap > 0 and self.state["wall_s"] >= cap * 3600.0))
 
     def step(self) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -250,6 +287,125 @@ class Trainer:
         row["robot_steps"] = self.state["bc_steps"] + self.state["ppo_steps"]
         return row
 
+    # ------------------------------------------------------------------ dev snapshots
+    @property
+    def snapshots_on(self) -> bool:
+        return self.cfg.snapshot_every_s > 0
+
+    def _stage(self) -> str:
+        """The stage of the last update (``step``'s ``stage``)."""
+        k = self.state["ppo_updates"]
+        if k == 0:
+            return "bc" if self.state["bc_steps"] > 0 else "init"
+        return "ppo" if k > self.cfg.ppo.critic_warmup_updates else "critic"
+
+    def run_suite(self) -> dev_suite.DevSuite:
+        """The run's dev suite: the one its first snapshot was scored on (kept in the state,
+        so that a resume never changes the curve's or the selection's episodes half-way),
+        else the one given, else ``config/dev_suite.yaml``."""
+        stored = self.state.get("dev_suite")
+        if stored is not None:
+            return dev_suite.DevSuite(**stored)
+        suite = self.suite or dev_suite.load_dev_suite()
+        self.state["dev_suite"] = dataclasses.asdict(suite)
+        return suite
+
+    def snapshot_due(self) -> bool:
+        """The training wall time passed the next multiple of ``snapshot_every_s``, or
+        training is done and its last update has no snapshot yet."""
+        if not self.snapshots_on:
+            return False
+        st, every = self.state, self.cfg.snapshot_every_s
+        if st["next_snapshot_s"] is None:
+            st["next_snapshot_s"] = every * (math.floor(st["wall_s"] / every) + 1)
+        return (st["wall_s"] >= st["next_snapshot_s"]
+                or (self.done() and st["last_snapshot_update"] != st["update"]))
+
+    def snapshot(self) -> dict | None:
+        """Export the actor, score it on the dev suite, record the row and keep the best
+        (then save the checkpoint, so that the bookkeeping and the files agree). Returns the
+        evaluation, or None when a Ctrl-C abandoned it: it stays due and runs again on
+        ``--resume``, at the update the checkpoint holds."""
+        st, u = self.state, int(self.state["update"])
+        self.suite = self.run_suite()
+        path = self.out / "snapshots" / f"u{u}.onnx"
+        export_onnx(copy.deepcopy(self.model.actor).cpu(), path)
+        t0 = time.perf_counter()
+        main = threading.current_thread() is threading.main_thread()
+        self._eval_pid = os.getpid()
+        previous = signal.signal(signal.SIGINT, self._abort_evaluation) if main else None
+        try:
+            result = dev_suite.evaluate(path, self.cfg.variant, self.suite)
+        except (KeyboardInterrupt, BrokenProcessPool) as e:
+            # the pool's workers share the terminal's Ctrl-C: a KeyboardInterrupt comes back
+            # from them, or the pool breaks; a pool broken otherwise is a real failure
+            if isinstance(e, BrokenProcessPool) and not self.interrupted:
+                raise
+            self.interrupted = True
+            path.unlink(missing_ok=True)
+            self.settle_snapshots()
+            return None
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+            st["eval_s"] += time.perf_counter() - t0
+        o = result["overall"]
+        row = {"update": u, "stage": self._stage(),
+               "robot_steps": int(st["bc_steps"] + st["ppo_steps"]),
+               "wall_h": round(st["wall_s"] / 3600.0, 4),
+               "eval_s": round(time.perf_counter() - t0, 1), "score": round(result["score"], 4),
+               "success": round(o["success_rate"], 4), "collision": round(o["collision_rate"], 4),
+               "stuck": round(o["stuck_rate"], 4),
+               **{curve.CELL_PREFIX + c["key"]: round(c["success_rate"], 4)
+                  for c in result["cells"]}}
+        st["dev_curve"].append(row)
+        st["last_snapshot_update"] = u
+        every = self.cfg.snapshot_every_s
+        st["next_snapshot_s"] = every * (math.floor(st["wall_s"] / every) + 1)
+        if st["best"] is None or result["score"] > st["best"]["score"]:
+            st["best"] = {"update": u, "stage": row["stage"], "robot_steps": row["robot_steps"],
+                          "wall_h": row["wall_h"], "score": result["score"],
+                          "score_rule": result["score_rule"], "overall": o,
+                          "cells": result["cells"], "seeds": result["seeds"],
+                          "neighbours": result["neighbours"], "noise": result["noise"],
+                          "safety": result["safety"],
+                          "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+        self.save()
+        self.settle_snapshots()
+        return result
+
+    def settle_snapshots(self) -> None:
+        """Make the files match the state: the best snapshot becomes ``best.onnx`` (with
+        ``best.json``), every other snapshot file goes, ``dev_curve.csv`` is rewritten from
+        the state's rows. Idempotent, so a run killed between its checkpoint and these
+        moves is put right on resume; files a fresh run's state does not know (an earlier
+        run's in the same directory) are removed, as its log is."""
+        st, snaps = self.state, self.out / "snapshots"
+        best = st["best"]
+        if best is not None and (snaps / f"u{best['update']}.onnx").exists():
+            os.replace(snaps / f"u{best['update']}.onnx", self.out / "best.onnx")
+        for p in snaps.glob("u*.onnx"):
+            p.unlink()
+        if snaps.is_dir() and not any(snaps.iterdir()):
+            snaps.rmdir()
+        if best is None:
+            for name in ("best.onnx", "best.json"):
+                (self.out / name).unlink(missing_ok=True)
+        else:
+            write_json(self.out / "best.json", best)
+        if st["dev_curve"]:
+            write_text(self.out / curve.DEV_CURVE, curve.curve_text(st["dev_curve"]))
+        else:
+            (self.out / curve.DEV_CURVE).unlink(missing_ok=True)
+
+    def _abort_evaluation(self, signum: int, frame: object) -> None:
+        """Ctrl-C during a dev-suite evaluation: abandon it (it reruns on --resume)."""
+        self.interrupted = True
+        if os.getpid() == self._eval_pid:       # not again from each forked worker
+            print("\ngiant_train: Ctrl-C -- abandoning the dev-suite evaluation, saving a "
+                  "checkpoint (--resume evaluates this snapshot again)", file=sys.stderr)
+        raise KeyboardInterrupt
+
     # ------------------------------------------------------------------ the loop
     def run(self, max_updates: int | None = None, progress: bool = True) -> int:
         from tqdm import tqdm
@@ -266,6 +422,10 @@ class Trainer:
                    unit="step", disable=not progress, dynamic_ncols=True)
         done_updates = 0
         try:
+            if self.snapshots_on or self.state["best"] is not None:
+                self.settle_snapshots()
+            if self.snapshot_due():            # one a Ctrl-C abandoned before the checkpoint
+                self.snapshot()
             with log.open("a", newline="") as f:
                 writer = csv.DictWriter(f, CSV_FIELDS, extrasaction="ignore")
                 if new_log:
@@ -281,6 +441,8 @@ class Trainer:
                                     coll=f"{row['collision']:.2f}",
                                     rew=f"{row['reward_per_step']:.3f}")
                     done_updates += 1
+                    if self.snapshot_due():
+                        self.snapshot()
                     if self.state["update"] % self.cfg.checkpoint_every == 0:
                         self.save()
                     if max_updates is not None and done_updates >= max_updates:
@@ -338,10 +500,50 @@ def plot_curves(log: Path, out: Path) -> Path | None:
     return out
 
 
+def card_status(cfg: TrainConfig, state: dict) -> str:
+    """The model card's status line: which stopping rule ended the run, if any did."""
+    cap = cfg.max_wall_h
+    if state["bc_steps"] >= cfg.bc.robot_steps and state["ppo_steps"] >= cfg.ppo.robot_steps:
+        return "finished: the configured budgets are spent"
+    if state["bc_steps"] >= cfg.bc.robot_steps and cap > 0 and state["wall_s"] >= cap * 3600:
+        return (f"finished: wall-clock cap reached (max_wall_h = {cap:g} h of training, "
+                f"before the {cfg.ppo.robot_steps:.3g} PPO robot-step budget)")
+    return (f"INTERMEDIATE: stopped before the configured budgets ({cfg.bc.robot_steps:.3g} "
+            f"DAgger + {cfg.ppo.robot_steps:.3g} PPO robot-steps"
+            + (f" or {cap:g} h" if cap > 0 else "") + "); `giant_train --resume` continues it")
+
+
+def selection_lines(state: dict, dev_curve: tuple[Path, Path | None] | None,
+                    shipped_best: bool) -> list[str]:
+    """The card's lines on which actor is shipped and why."""
+    best = state.get("best")
+    if not shipped_best or best is None:
+        why = ("no dev-suite snapshots (snapshot_every_s = 0)" if best is None
+               else "best.onnx was missing or did not match best.json")
+        return [f"- shipped model: the actor at the last update ({why})"]
+    o = best["overall"]
+    files = (f"`{dev_curve[0].name}`" + (f", `{dev_curve[1].name}`" if dev_curve[1] else "")
+             if dev_curve else "none")
+    return [f"- shipped model: the best development-split snapshot, update {best['update']} "
+            f"({best['stage']}, {best['robot_steps']} robot-steps, {best['wall_h']:.2f} h of "
+            f"training) of {len(state.get('dev_curve', []))} snapshots"
+            + (" (the last update)" if best["update"] == state["update"]
+               else ", not the last update"),
+            f"- selection: score {best['score']:.4f} = {best['score_rule']}; dev suite "
+            f"(config/dev_suite.yaml) on development seeds {best['seeds'][0]}..{best['seeds'][1]}"
+            f", {best['neighbours']} neighbours, policy alone: success {o['success_rate']:.3f}, "
+            f"collision {o['collision_rate']:.3f}, stuck {o['stuck_rate']:.3f} over "
+            f"{o['robots']} robots",
+            f"- dev-split learning curve (every snapshot): {files}; dev-suite evaluation time "
+            f"{state.get('eval_s', 0.0) / 3600:.2f} h, not in the wall time"]
+
+
 def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
                      last: dict | None, curve: Path | None = None,
-                     extra: dict[str, dict] | None = None) -> None:
-    """The model card; ``extra`` maps further section titles to JSON-able configs."""
+                     extra: dict[str, dict] | None = None,
+                     selection: list[str] | None = None) -> None:
+    """The model card; ``extra`` maps further section titles to JSON-able configs,
+    ``selection`` holds the lines on the shipped checkpoint (``selection_lines``)."""
     trained = state.get("commands") or ["(not recorded)"]
     lines = [f"# {path.stem} model card", "",
              f"- variant: `{cfg.variant}`",
@@ -350,13 +552,9 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
              f"- seed: {cfg.seed}",
              f"- robot-steps: {int(state['bc_steps'])} behaviour cloning (DAgger) + "
              f"{int(state['ppo_steps'])} PPO",
-             f"- updates: {state['update']}", f"- wall time: {state['wall_s'] / 3600:.2f} h",
-             "- status: " + ("finished: the configured budgets are spent"
-                            if state["bc_steps"] >= cfg.bc.robot_steps
-                            and state["ppo_steps"] >= cfg.ppo.robot_steps else
-                            f"INTERMEDIATE: stopped before the configured budgets "
-                            f"({cfg.bc.robot_steps:.3g} DAgger + {cfg.ppo.robot_steps:.3g} PPO "
-                            "robot-steps); `giant_train --resume` continues it"),
+             f"- updates: {state['update']}",
+             f"- wall time: {state['wall_s'] / 3600:.2f} h (training only)",
+             "- status: " + card_status(cfg, state), *(selection or []),
              "- produced by this repository's `giant_train` "
              "(giant_experiments/training); config below",
              f"- learning curve: `{curve.name}`" if curve else "- learning curve: none", "",
@@ -459,6 +657,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.export_only:
         export(trainer, out, Path(args.export_only), argv)
         return 0
+    if trainer.snapshots_on:
+        try:       # a bad suite fails now, not at the first snapshot half an hour in
+            trainer.suite = trainer.run_suite()
+        except ConfigError as e:
+            print(f"giant_train: error: dev suite: {e}", file=sys.stderr)
+            return 2
     trainer.state.setdefault("commands", []).append("giant_train " + " ".join(argv))
     code = trainer.run(args.max_updates, progress=not args.no_progress)
     if code == 0 and trainer.done():
@@ -491,19 +695,37 @@ def trim_log(log: Path, update: int) -> None:
 
 
 def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
-    """ONNX model, model card and learning curve of the trainer's current state in ``dest``."""
+    """ONNX model, model card and learning curves of the trainer's state in ``dest``: the
+    model is the best dev-suite snapshot (``out/best.onnx``) when the run has one, else the
+    actor as it is."""
     cfg = trainer.cfg
     dest.mkdir(parents=True, exist_ok=True)
     task = trainer.env.task
     model = dest / task.model_file
-    export_onnx(trainer.model.cpu(), model)
-    curve = plot_curves(out / "train_log.csv", dest / f"{model.stem}_learning_curve.png")
+    best, best_file = trainer.state.get("best"), out / "best.onnx"
+    shipped_best = (best is not None and best_file.is_file()
+                    and hashlib.sha256(best_file.read_bytes()).hexdigest() == best["sha256"])
+    if shipped_best:
+        write_bytes(model, best_file.read_bytes())
+    else:
+        if best is not None:
+            print(f"giant_train: warning: {best_file} is missing or is not the snapshot "
+                  "best.json records; exporting the last update instead", file=sys.stderr)
+        export_onnx(trainer.model.cpu(), model)
+    dev_curve = None
+    if (out / curve.DEV_CURVE).is_file():
+        copy_csv = write_bytes(dest / f"{model.stem}_{curve.DEV_CURVE}",
+                               (out / curve.DEV_CURVE).read_bytes())
+        dev_curve = (copy_csv, curve.plot_runs([(model.stem, curve.read_curve(copy_csv))],
+                                               copy_csv.with_suffix(".png")))
+    learning = plot_curves(out / "train_log.csv", dest / f"{model.stem}_learning_curve.png")
     rows = []
     if (out / "train_log.csv").exists():
         with (out / "train_log.csv").open() as f:
             rows = list(csv.DictReader(f))
     write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv,
-                     rows[-1] if rows else None, curve, task.card_sections() or None)
+                     rows[-1] if rows else None, learning, task.card_sections() or None,
+                     selection_lines(trainer.state, dev_curve, shipped_best))
     print(f"giant_train: wrote {model}")
     return model
 
