@@ -107,26 +107,39 @@ class BatchWorld:
         return world_velocity(self.poses, self.velocities[..., 0])
 
     def _contacts(self, active: np.ndarray) -> np.ndarray:
-        """(W, N) robots that touch anything, among the active ones."""
+        """(W, N) robots that touch anything, among the active ones.
+
+        Only the active robots are tested (most slots are empty or finished), against every
+        robot, round obstacle and wall segment of their world; distances are compared
+        squared, which decides the same as comparing them (all are non-negative)."""
+        hit = np.zeros(active.shape, dtype=bool)
+        wi, ri = np.nonzero(active)
+        if len(wi) == 0:
+            return hit
         p = self.poses[..., :2]
-        r = self.radius
-        d = np.linalg.norm(p[:, :, None] - p[:, None, :], axis=-1)
-        touch = (d < r[:, :, None] + r[:, None, :]) & self.exists[:, None, :]
-        touch[:, np.arange(self.N), np.arange(self.N)] = False
-        hit = np.any(touch, axis=2)
+        q = p[wi, ri]                                    # (A, 2) the tested robots
+        r = self.radius[wi, ri]                          # (A,)
+        rr = r[:, None] + self.radius[wi]                # (A, N)
+        d2 = np.sum((q[:, None, :] - p[wi]) ** 2, axis=-1)
+        touch = (d2 < rr * rr) & self.exists[wi]
+        touch[np.arange(len(wi)), ri] = False
+        h = np.any(touch, axis=1)
         if self.obstacles.shape[1]:
-            do = np.linalg.norm(p[:, :, None] - self.obstacles[:, None, :, :2], axis=-1)
-            hit |= np.any((do < r[..., None] + self.obstacles[:, None, :, 2])
-                          & self.obs_mask[:, None, :], axis=2)
+            ob = self.obstacles[wi]                      # (A, M, 3)
+            do2 = np.sum((q[:, None, :] - ob[..., :2]) ** 2, axis=-1)
+            ro = r[:, None] + ob[..., 2]
+            h |= np.any((do2 < ro * ro) & self.obs_mask[wi], axis=1)
         if self.segments.shape[1]:
-            a = self.segments[:, None, :, :2]
-            e = self.segments[:, None, :, 2:] - a
-            ap = p[:, :, None, :] - a
+            seg = self.segments[wi]                      # (A, S, 4)
+            a = seg[..., :2]
+            e = seg[..., 2:] - a
+            ap = q[:, None, :] - a
             ee = np.sum(e * e, axis=-1)
             t = np.clip(np.sum(ap * e, axis=-1) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
-            ds = np.linalg.norm(ap - t[..., None] * e, axis=-1)
-            hit |= np.any((ds < r[..., None]) & self.seg_mask[:, None, :], axis=2)
-        return hit & active
+            ds2 = np.sum((ap - t[..., None] * e) ** 2, axis=-1)
+            h |= np.any((ds2 < (r * r)[:, None]) & self.seg_mask[wi], axis=1)
+        hit[wi, ri] = h
+        return hit
 
     def step(self, cmds: np.ndarray) -> None:
         """Advance every world by one control period with commands (W, N, 2)."""
