@@ -5,7 +5,8 @@
 seed: 0
 variant: giant                 # giant | no_gp | no_gnn (DRL-Nav: config/train_drl_nav.yaml)
 device: auto                   # auto (GPU when present) | cpu | cuda
-threads: 2                     # torch CPU threads
+threads: 2                     # torch CPU threads of the updates
+collect_threads: 1             # ... and while stepping the worlds (small batches: one is faster)
 env:
   worlds: 32                   # worlds stepped together (ours)
   max_robots: 24               # robot slots per world (ours)
@@ -48,7 +49,7 @@ ppo:                           # paper, Table I, except where marked
   critic_scale: 0.5            # ours: critic widths half the actor's (a quarter of its FLOPs)
 bc:                            # DAgger warm start from a privileged expert (ours)
   expert: nh-orca              # nh-orca (the baseline, true states) | potential_field (built-in controller)
-  robot_steps: 4.0e+6          # robot-steps of expert-labelled data collected
+  robot_steps: 2.0e+6          # robot-steps of expert-labelled data collected
   beta_start: 1.0              # probability of executing the expert's action (DAgger mixing)
   beta_end: 0.0
   lr: 1.0e-3

@@ -6,7 +6,8 @@
 seed: 0
 variant: drl_nav
 device: auto
-threads: 2
+threads: 2                     # torch CPU threads of the updates
+collect_threads: 1             # ... and while stepping the worlds (small batches: one is faster)
 env:
   worlds: 32
   max_robots: 16

@@ -7,7 +7,8 @@
 seed: 0
 variant: giant                 # giant | no_gp | no_gnn
 device: auto
-threads: 2
+threads: 2                     # torch CPU threads of the updates
+collect_threads: 1             # ... and while stepping the worlds (small batches: one is faster)
 env:
   worlds: 32
   max_robots: 24

@@ -58,7 +58,7 @@ def test_drl_nav_recipe_is_the_one_its_model_was_trained_with():
     trained = json.loads(re.search(r"## Config\n\n```json\n(.*?)```", card, re.S).group(1))
     recipe = load_train_config(CONFIG / "train_drl_nav.yaml").to_dict()
     for d in (trained, recipe):
-        for k in ("snapshot_every_s", "max_wall_h"):
+        for k in ("snapshot_every_s", "max_wall_h", "collect_threads"):
             d.pop(k, None)
         d["ppo"].pop("critic_scale", None)
     trained["env"]["scenarios"] = list(trained["env"]["scenarios"])

@@ -107,6 +107,8 @@ class TrainConfig(Checked):
     variant: str = param("giant", check=choice(*TRAIN_VARIANTS))
     device: str = param("auto", check=choice(*DEVICES))
     threads: int = param(2, check=AT_LEAST_ONE)
+    collect_threads: int = param(1, check=AT_LEAST_ONE,
+                                 note="torch threads while stepping the worlds")
     env: EnvConfig = field(default_factory=EnvConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)

@@ -39,6 +39,7 @@ says which is better.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import dataclasses
@@ -50,6 +51,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -183,6 +185,22 @@ class Trainer:
         return self.model.critic(as_tensors(obs, self.device)).cpu().numpy()
 
     def collect(self, steps: int) -> Rollout:
+        with self.collect_threads():
+            return self._collect(steps)
+
+    @contextlib.contextmanager
+    def collect_threads(self) -> Iterator[None]:
+        """Torch threads while the worlds are stepped: ``collect_threads`` (one by default).
+        The forward passes there are small batches between numpy work, where intra-op
+        threads cost more in hand-offs than they give; the updates use ``threads``."""
+        before = torch.get_num_threads()
+        torch.set_num_threads(self.cfg.collect_threads)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(before)
+
+    def _collect(self, steps: int) -> Rollout:
         env = self.env
         B = env.W * env.N
         buf = {k: np.zeros((steps,) + v.shape, v.dtype) for k, v in env.obs.items()}
@@ -207,25 +225,13 @@ class Trainer:
                        self.value(env.obs))
 
     def bc_round(self) -> dict[str, float]:
-        bc, env = self.cfg.bc, self.env
+        bc = self.cfg.bc
         frac = min(1.0, self.state["bc_steps"] / max(bc.robot_steps, 1.0))
         beta = bc.beta_start + (bc.beta_end - bc.beta_start) * frac
         obs_list, labels, n_alive = [], [], 0
-        for _ in range(bc.rollout_steps):
-            alive = env.alive
-            expert = env.expert_actions()
-            mine = np.zeros_like(expert)               # the actor drives the alive slots only
-            idx = np.flatnonzero(alive)
-            if len(idx):
-                with torch.no_grad():
-                    mine[idx] = self.model.actor(as_tensors({k: v[idx] for k, v in
-                                                             env.obs.items()},
-                                                            self.device)).cpu().numpy()
-            use_expert = self.rng.random(len(expert)) < beta
-            obs_list.append({k: v[alive] for k, v in env.obs.items()})
-            labels.append(expert[alive].astype(np.float32))
-            n_alive += int(alive.sum())
-            env.step(np.where(use_expert[:, None], expert, mine))
+        with self.collect_threads():
+            for _ in range(bc.rollout_steps):
+                n_alive += self._bc_step(beta, obs_list, labels)
         obs = {k: np.concatenate([o[k] for o in obs_list]) for k in obs_list[0]}
         y = np.concatenate(labels)
         if bc.buffer_size > 0:
@@ -243,6 +249,26 @@ class Trainer:
         self.state["bc_steps"] += n_alive
         return {"stage": "bc", "robot_steps": n_alive, "bc_loss": loss,
                 "reward_per_step": float("nan")}
+
+    def _bc_step(self, beta: float, obs_list: list, labels: list) -> int:
+        """One DAgger step of every world: label every alive slot with the expert, execute
+        the expert's action with probability ``beta`` (else the actor's); returns the alive
+        count."""
+        env = self.env
+        alive = env.alive
+        expert = env.expert_actions()
+        mine = np.zeros_like(expert)               # the actor drives the alive slots only
+        idx = np.flatnonzero(alive)
+        if len(idx):
+            with torch.no_grad():
+                mine[idx] = self.model.actor(as_tensors({k: v[idx] for k, v in
+                                                         env.obs.items()},
+                                                        self.device)).cpu().numpy()
+        use_expert = self.rng.random(len(expert)) < beta
+        obs_list.append({k: v[alive] for k, v in env.obs.items()})
+        labels.append(expert[alive].astype(np.float32))
+        env.step(np.where(use_expert[:, None], expert, mine))
+        return int(alive.sum())
 
     def ppo_round(self) -> dict[str, float]:
         p = self.cfg.ppo
