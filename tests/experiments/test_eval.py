@@ -565,3 +565,20 @@ def test_changed_fingerprint_reruns_a_stored_cell(tmp_path, tiny_table, monkeypa
     monkeypatch.setattr(runner, "EVALUATION_VERSION", runner.EVALUATION_VERSION + 1)
     _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
     assert len(ran) == 4
+
+
+def test_publish_only_writes_the_stored_cells_and_runs_nothing(tmp_path, tiny_table):
+    """``run=False`` (giant_eval --table --publish-only): the tables show exactly the cells
+    already stored, the missing ones are reported incomplete, no episode runs."""
+    runner, ran = tiny_table
+    _run_tiny(runner, tmp_path, methods=("nh-orca",), gif=False)
+    ran.clear()
+    rows, problems = _run_tiny(runner, tmp_path, methods=("nh-orca", "giant"), gif=False,
+                               run=False)
+    assert ran == []
+    assert [(r["method"], r["agents"]) for r in rows] == [("nh-orca", 2), ("nh-orca", 3)]
+    assert sorted(p for p in problems if p.endswith("incomplete")) == [
+        "giant__circle_eval__2__truth: incomplete", "giant__circle_eval__3__truth: incomplete"]
+    table = json.loads((tmp_path / "table.json").read_text())
+    assert [r["method"] for r in table] == ["nh-orca", "nh-orca"]
+    assert "| success | giant |" not in (tmp_path / "table.md").read_text()   # no cell yet

@@ -53,7 +53,10 @@ def table(args: argparse.Namespace) -> int:
                             args.noise, args.workers, gif=not args.no_gif,
                             progress=not args.no_progress,
                             ablation_episodes=args.ablation_episodes,
-                            safety=SAFETY_MODES[args.safety or "both"])
+                            safety=SAFETY_MODES[args.safety or "both"],
+                            run=not args.publish_only)
+    if args.publish_only:
+        return 0
     for m in problems:
         print(f"giant_eval: not evaluated: {m}", file=sys.stderr)
     return 1 if problems else 0
@@ -88,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--methods", nargs="*", choices=METHODS, help="with --table")
     ap.add_argument("--out", default="results", help="with --table: output directory")
     ap.add_argument("--no-gif", action="store_true")
+    ap.add_argument("--publish-only", action="store_true",
+                    help="with --table: write the tables from the cells already stored under "
+                         "--out and run no episode")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     args.workers = args.workers or ((os.cpu_count() or 1) if args.table else 1)

@@ -303,13 +303,16 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
               episodes: int | None = None, seed: int = TEST_FIRST_SEED, noise: str = "paper",
               workers: int = 2, gif: bool = True, progress: bool = True,
               log: Callable[[str], None] | None = None, ablation_episodes: int | None = None,
-              safety: tuple[bool, ...] = (False, True)) -> tuple[list[dict], list[str]]:
+              safety: tuple[bool, ...] = (False, True), run: bool = True
+              ) -> tuple[list[dict], list[str]]:
     """Run (or resume) the paper's grid for ``methods`` in each block of ``safety`` (the
     methods alone, with the safety layer) plus the doorway ablation, writing ``table.md``,
     ``table.json``, ``table_vs_paper.md``, ``bars_*.png`` and one GIF per scenario (GIANT
     alone, the middle robot count) under ``out``. Cell k's episodes use seeds ``seed`` ..
     ``seed + n - 1``, n from ``cell_episodes`` (paper_table.yaml unless ``episodes`` /
     ``ablation_episodes`` override it).
+
+    ``run=False`` only writes the tables from the cells already stored (no episode runs).
 
     Returns (rows, problems): problems name skipped methods and failed episodes or GIFs.
     """
@@ -377,7 +380,13 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
         return ordered
 
     problems = [f"{m}: {why}" for m, why in skipped.items()]
-    publish()
+    ordered = publish()
+    if not run:
+        todo = {j.key for j in jobs if not j.key.startswith("gif:")}
+        say(f"{len(rows)} of {len(cells)} cells done; {len(todo)} cells "
+            f"({sum(not j.key.startswith('gif:') for j in jobs)} episodes) still to run; "
+            "tables written from the stored cells only")
+        return ordered, problems + [f"{k}: incomplete" for k in sorted(todo)]
     by_key = {c.key: c for c in cells}
     t0 = time.perf_counter()
     say(f"{len(rows)} cells already done; running {len(jobs)} episodes on {workers} worker(s)")
