@@ -102,7 +102,9 @@ def test_section_measures_both_recipes_interleaved(monkeypatch):
     monkeypatch.setattr(Trainer, "ppo_round", spy(Trainer.ppo_round))
     configs = {"shipped": tiny("train.yaml"), "paper": tiny("train_paper.yaml")}
     monkeypatch.setenv(bench.ROUNDS_ENV, "2")
+    monkeypatch.setenv(bench.ACTOR_ENV, "none")
     out = bench.run(configs)["train"]
+    assert out["actor"].startswith("untrained")
 
     # one warm-up, then two timed rounds; the recipes alternate
     order = [("shipped", "bc_round"), ("paper", "ppo_round"), ("shipped", "ppo_round")]
@@ -153,3 +155,38 @@ def test_section_measures_both_recipes_interleaved(monkeypatch):
     assert per_epoch["shipped"] < per_epoch["paper"]
     shipped, paper = (rec[n]["end_to_end_robot_steps_per_s"] for n in ("shipped", "paper"))
     assert out["ratio_vs_paper_recipe"] == pytest.approx(shipped / paper, rel=1e-3)
+
+
+def test_both_recipes_drive_with_the_named_trained_actor(tmp_path, monkeypatch):
+    """GIANT_BENCH_TRAIN_ACTOR: both recipes' actors get that checkpoint's actor weights
+    (their critics stay their own); a missing named checkpoint is an error naming it."""
+    from giant_experiments.training.checkpoint import save_checkpoint
+
+    donor = Trainer(tiny("train.yaml"), out=None, device=torch.device("cpu"))
+    with torch.no_grad():
+        for p in donor.model.actor.parameters():
+            p.add_(0.5)
+    path = save_checkpoint(tmp_path / "checkpoint.pt", donor.checkpoint_payload())
+    built = []
+    real_build = bench.Recipe.build.__func__
+
+    def spy(cls, name, cfg, actor=None):
+        r = real_build(cls, name, cfg, actor)
+        built.append(r)
+        return r
+
+    monkeypatch.setattr(bench.Recipe, "build", classmethod(spy))
+    monkeypatch.setenv(bench.ROUNDS_ENV, "1")
+    monkeypatch.setenv(bench.ACTOR_ENV, str(path))
+    out = bench.run({"shipped": tiny("train.yaml"), "paper": tiny("train_paper.yaml")})["train"]
+    assert out["actor"] == str(path)
+    want = donor.model.actor.state_dict()
+    for r in built:
+        got = r.trainer.model.actor.state_dict()
+        # everything but the exploration std, which the first PPO update sets (shipped)
+        for k, v in want.items():
+            if k != "log_std":
+                assert torch.equal(got[k], v), k
+    monkeypatch.setenv(bench.ACTOR_ENV, str(tmp_path / "missing.pt"))
+    with pytest.raises(ValueError, match=bench.ACTOR_ENV):
+        bench.run({"shipped": tiny("train.yaml"), "paper": tiny("train_paper.yaml")})

@@ -14,8 +14,14 @@ the recipe has are timed with the trainer's own ``bc_round`` / ``ppo_round``:
   start; the network's own otherwise). ``collect`` / ``update`` split its time.
 
 Robot-steps count robots that acted (finished robots waiting for their world to restart are
-not counted). The networks are at initialisation, not trained, so episodes end differently
-than in a real run; the cost per robot-step is what is measured.
+not counted). Both recipes' actors drive with the same trained weights, the actor of the
+giant_train checkpoint named by ``GIANT_BENCH_TRAIN_ACTOR`` (default
+``results/train/giant/checkpoint.pt``; ``none``: the networks as initialised). Why: robots
+of an untrained actor crash within a few steps, so their worlds restart, and plan A* paths
+for every robot, far more often than in training after the warm start, and the cost per
+robot-step would be mostly restarts. The paper recipe's own run drives untrained for hours,
+with those restarts, so giving it the trained actor can only flatter its rate: the ratio is
+conservative.
 
 ``end_to_end_robot_steps_per_s`` of a recipe = robot-steps of its whole budget / the wall
 time they take at the measured stage rates: first ``bc.robot_steps`` of DAgger at the ``bc``
@@ -57,6 +63,8 @@ RECIPES = {"shipped": "train.yaml", "paper": "train_paper.yaml"}
 """Recipe name -> its file in the config directory; the last one is the ratio's anchor."""
 TARGET_RATIO = 4.0   # issue 21: the shipped recipe >= 4x the paper recipe's end-to-end rate
 ROUNDS_ENV = "GIANT_BENCH_TRAIN_ROUNDS"
+ACTOR_ENV = "GIANT_BENCH_TRAIN_ACTOR"
+DEFAULT_ACTOR = Path("results/train/giant/checkpoint.pt")
 BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 DTYPE_NAMES = {torch.float32: "fp32", torch.bfloat16: "bf16", torch.float16: "fp16",
                torch.float64: "fp64"}
@@ -134,9 +142,12 @@ class Recipe:
     last_rollout: object = None
 
     @classmethod
-    def build(cls, name: str, cfg: TrainConfig) -> Recipe:
+    def build(cls, name: str, cfg: TrainConfig,
+              actor: dict[str, torch.Tensor] | None = None) -> Recipe:
         torch.set_num_threads(cfg.threads)
         trainer = Trainer(cfg, out=None, device=pick_device(cfg.device))
+        if actor is not None:
+            trainer.model.actor.load_state_dict(actor)
         stages = (["bc"] if cfg.bc.robot_steps > 0 else []) + ["ppo"]
         recipe = cls(name, cfg, trainer, stages, {s: StageTime() for s in stages})
         inner = trainer.collect
@@ -222,6 +233,30 @@ class Recipe:
         }
 
 
+def trained_actor(spec: str | None = None) -> tuple[dict[str, torch.Tensor] | None, str]:
+    """The actor weights both recipes drive with, and what they are: from the checkpoint
+    ``spec`` (default ``GIANT_BENCH_TRAIN_ACTOR`` or ``DEFAULT_ACTOR``; ``none``: none).
+    A default checkpoint that is absent means untrained networks; a named one that is absent
+    or unreadable is an error naming it."""
+    import os
+
+    from giant_experiments.training.checkpoint import load_checkpoint
+
+    named = spec if spec is not None else os.environ.get(ACTOR_ENV)
+    if named is not None and named.strip().lower() == "none":
+        return None, "untrained (as initialised)"
+    path = Path(named) if named else DEFAULT_ACTOR
+    if named is None and not path.exists():
+        return None, f"untrained (no {path})"
+    try:
+        model = load_checkpoint(path)["model"]
+    except Exception as e:  # noqa: BLE001 - reported with the variable's name
+        raise ValueError(f"{ACTOR_ENV}={path}: not a readable giant_train checkpoint ({e}); "
+                         "accepted: a checkpoint.pt path or 'none'") from e
+    actor = {k[len("actor."):]: v for k, v in model.items() if k.startswith("actor.")}
+    return actor, str(path)
+
+
 def recipe_configs() -> dict[str, TrainConfig]:
     return {name: load_train_config(config_dir() / f) for name, f in RECIPES.items()}
 
@@ -236,7 +271,8 @@ def run(configs: dict[str, TrainConfig] | None = None, rounds: int | None = None
         raise ValueError(f"{ROUNDS_ENV} must be an integer >= 1, got {rounds}")
     flags = bf16_flags()
     bf16 = any(flags.values())
-    recipes = [Recipe.build(name, cfg) for name, cfg in configs.items()]
+    actor, actor_source = trained_actor()
+    recipes = [Recipe.build(name, cfg, actor) for name, cfg in configs.items()]
     # shipped bc, paper ppo, shipped ppo: each recipe's stages in turn, alternating recipes
     order = [x for x in chain.from_iterable(zip_longest(*[[(r, s) for s in r.stages]
                                                           for r in recipes])) if x]
@@ -251,6 +287,7 @@ def run(configs: dict[str, TrainConfig] | None = None, rounds: int | None = None
         "ratio_vs_paper_recipe": (round(shipped / paper, 4) if shipped and paper else None),
         "target_ratio": TARGET_RATIO,
         "rounds_per_stage": rounds,
+        "actor": actor_source,
         "bf16": {**{f"cpu_{f}": v for f, v in flags.items()}, "available": bf16},
         "dtype": reports[next(iter(RECIPES))]["dtype"],
         "recipes": reports,
