@@ -31,25 +31,25 @@ reward:                        # paper, Table I
   personal_space: 0.3          # PS, m (surface distance to the nearest other robot)
   progress: 2.5                # r_p, times the decrease of the distance to the running target
 ppo:                           # paper, Table I, except where marked
-  lr_actor: 1.0e-4             # ours (paper 2e-5): 5x the step size for 1/5 of the epochs, so
+  lr_actor: 2.0e-4             # ours (paper 2e-5): 10x the step size for 1/10 of the epochs, so
                                # that a sample moves the policy about as far as in the paper
   lr_critic: 1.0e-3            # ours (paper 4e-4), for the same reason, capped for stability
   gamma: 0.99
   gae_lambda: 0.95
-  epochs: 2                    # ours (paper: 10): the update was 85 % of the paper recipe's
+  epochs: 1                    # ours (paper: 10): the update was 85 % of the paper recipe's
                                # time while the policy moved little per update (median KL 0.003)
   clip: 0.2
   entropy: 0.0
   rollout_steps: 64            # control steps per world between updates (ours)
-  minibatch: 8192              # ours
+  minibatch: 4096              # as the paper recipe's (ours): about 4 gradient steps per update
   max_grad_norm: 0.5
   critic_warmup_updates: 5     # value-only updates after the warm start (ours)
-  robot_steps: 2.0e+7          # PPO budget; max_wall_h ends the run first on 2 cores
+  robot_steps: 4.0e+7          # PPO budget; max_wall_h ends the run first on 2 cores
   init_log_std: -2.3           # action std exp(-2.3) = 0.1 when PPO starts from the BC actor (ours)
   critic_scale: 0.5            # ours: critic widths half the actor's (a quarter of its FLOPs)
 bc:                            # DAgger warm start from a privileged expert (ours)
   expert: nh-orca              # nh-orca (the baseline, true states) | potential_field (built-in controller)
-  robot_steps: 2.0e+6          # robot-steps of expert-labelled data collected
+  robot_steps: 1.0e+6          # robot-steps of expert-labelled data collected
   beta_start: 1.0              # probability of executing the expert's action (DAgger mixing)
   beta_end: 0.0
   lr: 1.0e-3
