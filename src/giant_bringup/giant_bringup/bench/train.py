@@ -44,6 +44,7 @@ runs in the networks' dtype, reported as ``dtype``.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from itertools import chain, zip_longest
