@@ -239,7 +239,6 @@ def trained_actor(spec: str | None = None) -> tuple[dict[str, torch.Tensor] | No
     ``spec`` (default ``GIANT_BENCH_TRAIN_ACTOR`` or ``DEFAULT_ACTOR``; ``none``: none).
     A default checkpoint that is absent means untrained networks; a named one that is absent
     or unreadable is an error naming it."""
-    import os
 
     from giant_experiments.training.checkpoint import load_checkpoint
 
