@@ -23,6 +23,7 @@ pytest.importorskip("rclpy")
 from giant_bringup.faults.process import kill_during_episode  # noqa: E402
 from giant_bringup.stack import load_config  # noqa: E402
 from giant_bringup.stack.processes import group_members  # noqa: E402
+from giant_common.robot import shared_params  # noqa: E402
 from giant_sim.params import sim_params  # noqa: E402
 from rosutil import executable  # noqa: E402
 
@@ -45,7 +46,11 @@ def _check_recovered(rep, victim_robot: int) -> None:
     assert rep.respawned_event is not None
     assert rep.stopped_at_s is not None, "the victim's robot never stood still"
     assert rep.resumed_at_s is not None and rep.resumed_at_s > rep.stopped_at_s
-    assert rep.others_moved_m > 1.0, "the other robot did not keep driving"
+    # The bystander drives on at no less than half its top speed while the victim is out;
+    # the outage lasts about cmd_timeout_s plus the respawn, so no fixed distance holds.
+    outage_s = rep.resumed_at_s - rep.killed_at_s
+    assert rep.others_moved_m >= 0.5 * shared_params().robot.v_max * outage_s, (
+        f"the other robot did not keep driving: {rep.others_moved_m:.2f} m in {outage_s:.2f} s")
     assert rep.summary["success_rate"] == 1.0, rep.summary      # both recovered and finished
 
 
