@@ -57,7 +57,7 @@ bc:                            # DAgger warm start from a privileged expert (our
   buffer_size: 400000          # DAgger's aggregated dataset (most recent samples; 0 = none)
   minibatch: 2048
   rollout_steps: 32
-max_wall_h: 3.0                # training wall-clock cap over all resumes (the issue's budget)
+max_wall_h: 3.0                # cap on training + dev-suite time over all resumes (the budget)
 checkpoint_every: 10           # updates between checkpoints
 snapshot_every_s: 1800         # actor snapshots (dev-split learning curve, checkpoint choice)
 output_dir: results/train

@@ -15,7 +15,7 @@ torch = pytest.importorskip("torch")
 from giant_experiments.training import dev_suite  # noqa: E402
 from giant_experiments.training.checkpoint import load_checkpoint  # noqa: E402
 from giant_experiments.training.config import from_dict  # noqa: E402
-from giant_experiments.training.train import Trainer, export  # noqa: E402
+from giant_experiments.training.train import Trainer, card_status, export  # noqa: E402
 
 SUITE = dev_suite.DevSuite(workers=1, cells=[dev_suite.DevCell("circle_eval", 2, 1)])
 CPU = torch.device("cpu")
@@ -128,6 +128,25 @@ def test_evaluation_time_is_not_training_time(tmp_path, monkeypatch):
     elapsed = time.perf_counter() - t0
     assert len(fake.calls) == 3 and tr.state["eval_s"] >= 0.9
     assert tr.state["wall_s"] + tr.state["eval_s"] <= elapsed
+
+
+def test_the_wall_cap_counts_evaluation_time(tmp_path, monkeypatch):
+    """max_wall_h bounds the whole command: with evaluations of 40 s each on the scripted
+    10 s updates, a 60 s cap ends the run at update 2 (20 s + 40 s), not at update 6."""
+    out = tmp_path / "run"
+
+    def snapshot(self):                  # one scripted 40 s evaluation, at the first update
+        first = self.state["last_snapshot_update"] is None
+        self.state.update(eval_s=self.state["eval_s"] + (40.0 if first else 0.0),
+                          last_snapshot_update=self.state["update"],
+                          next_snapshot_s=float("inf"))
+
+    monkeypatch.setattr(Clocked, "snapshot", snapshot)
+    tr = Clocked(config(out, snapshot_every_s=STEP_S, max_wall_h=60.0 / 3600), out, CPU,
+                 suite=SUITE)
+    assert tr.run(progress=False) == 0 and tr.done()
+    assert tr.state["update"] == 2 and tr.state["wall_s"] == 2 * STEP_S
+    assert "wall-clock cap reached" in card_status(tr.cfg, tr.state)
 
 
 def test_ctrl_c_during_an_evaluation_saves_and_resume_evaluates_it_again(tmp_path,

@@ -114,8 +114,9 @@ class TrainConfig(Checked):
     ppo: PPOConfig = field(default_factory=PPOConfig)
     bc: BCConfig = field(default_factory=BCConfig)
     max_wall_h: float = param(0.0, check=NON_NEGATIVE,
-                              note="stop when training wall time (over all resumes) reaches "
-                                   "this many hours; 0 = only the robot-step budgets")
+                              note="stop when training plus dev-suite evaluation time (over all "
+                                   "resumes) reaches this many hours; 0 = only the robot-step "
+                                   "budgets")
     checkpoint_every: int = param(10, check=AT_LEAST_ONE)
     snapshot_every_s: float = param(0.0, check=NON_NEGATIVE,
                                     note="training wall seconds between actor snapshots for "

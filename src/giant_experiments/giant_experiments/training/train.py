@@ -27,7 +27,8 @@ Checkpoint selection on the development split (``snapshot_every_s > 0``): each t
 training wall time passes the next multiple of ``snapshot_every_s``, and once when training
 ends, the actor is exported and scored on the dev suite (``dev_suite``,
 ``config/dev_suite.yaml``; development seeds only, issue 20's rule). The evaluation's time
-is kept out of ``wall_s`` (``eval_s`` instead), so the curve's hours are training hours.
+is kept out of ``wall_s`` (``eval_s`` instead), so the curve's hours are training hours;
+``max_wall_h`` caps their sum (``spent_s``).
 Each evaluation appends a row to ``<output_dir>/dev_curve.csv`` (``giant_curve`` plots and
 compares runs); the best-scoring snapshot is kept as ``best.onnx`` with ``best.json`` and
 every other snapshot file is deleted. The bookkeeping, and the suite itself, live in the
@@ -295,7 +296,7 @@ class Trainer:
         """The PPO budget is spent, or the wall-clock cap (``max_wall_h``) is reached."""
         cap = self.cfg.max_wall_h
         return (self.state["ppo_steps"] >= self.cfg.ppo.robot_steps
-                or (cap > 0 and self.state["wall_s"] >= cap * 3600.0))
+                or (cap > 0 and spent_s(self.state) >= cap * 3600.0))
 
     def step(self) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -526,13 +527,23 @@ def plot_curves(log: Path, out: Path) -> Path | None:
     return out
 
 
+def spent_s(state: dict) -> float:
+    """The command's time so far, over all resumes: training plus dev-suite evaluation.
+
+    ``max_wall_h`` caps this sum, so that "trained in 3 h" holds for the whole command and
+    the snapshots cannot stretch it; the curve's hours stay training hours (``wall_s``).
+    """
+    return float(state["wall_s"]) + float(state.get("eval_s", 0.0))
+
+
 def card_status(cfg: TrainConfig, state: dict) -> str:
     """The model card's status line: which stopping rule ended the run, if any did."""
     cap = cfg.max_wall_h
     if state["bc_steps"] >= cfg.bc.robot_steps and state["ppo_steps"] >= cfg.ppo.robot_steps:
         return "finished: the configured budgets are spent"
-    if state["bc_steps"] >= cfg.bc.robot_steps and cap > 0 and state["wall_s"] >= cap * 3600:
-        return (f"finished: wall-clock cap reached (max_wall_h = {cap:g} h of training, "
+    if state["bc_steps"] >= cfg.bc.robot_steps and cap > 0 and spent_s(state) >= cap * 3600:
+        return (f"finished: wall-clock cap reached (max_wall_h = {cap:g} h of training and "
+                f"dev-suite evaluation, "
                 f"before the {cfg.ppo.robot_steps:.3g} PPO robot-step budget)")
     return (f"INTERMEDIATE: stopped before the configured budgets ({cfg.bc.robot_steps:.3g} "
             f"DAgger + {cfg.ppo.robot_steps:.3g} PPO robot-steps"
@@ -561,7 +572,7 @@ def selection_lines(state: dict, dev_curve: tuple[Path, Path | None] | None,
             f"collision {o['collision_rate']:.3f}, stuck {o['stuck_rate']:.3f} over "
             f"{o['robots']} robots",
             f"- dev-split learning curve (every snapshot): {files}; dev-suite evaluation time "
-            f"{state.get('eval_s', 0.0) / 3600:.2f} h, not in the wall time"]
+            f"{state.get('eval_s', 0.0) / 3600:.2f} h, not in the curve's training hours"]
 
 
 def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
@@ -579,7 +590,8 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
              f"- robot-steps: {int(state['bc_steps'])} behaviour cloning (DAgger) + "
              f"{int(state['ppo_steps'])} PPO",
              f"- updates: {state['update']}",
-             f"- wall time: {state['wall_s'] / 3600:.2f} h (training only)",
+             f"- wall time: {spent_s(state) / 3600:.2f} h ({state['wall_s'] / 3600:.2f} h "
+             f"training + {state.get('eval_s', 0.0) / 3600:.2f} h dev-suite evaluation)",
              "- status: " + card_status(cfg, state), *(selection or []),
              "- produced by this repository's `giant_train` "
              "(giant_experiments/training); config below",
