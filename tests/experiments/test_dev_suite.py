@@ -5,9 +5,15 @@ import json
 
 import pytest
 from giant_experiments.evaluation import splits
-from giant_experiments.training import curve
+from giant_experiments.training import curve, dev_suite
 from giant_experiments.training.config import load_train_config
-from giant_experiments.training.dev_suite import DevCell, DevSuite, evaluate, load_dev_suite
+from giant_experiments.training.dev_suite import (
+    DevCell,
+    DevSuite,
+    evaluate,
+    load_dev_suite,
+    meets_target,
+)
 from giant_local_nav.models import shipped_model
 from giant_sim.scenarios import load_scenario
 
@@ -110,6 +116,62 @@ def test_evaluate_matches_the_runner_and_refuses_test_seeds():
     suite.seed = splits.TEST_FIRST_SEED          # changed after its checks: still refused
     with pytest.raises(ValueError, match="development seeds only"):
         evaluate(model, "giant", suite)
+
+
+def test_generalisation_suite_uses_layouts_nothing_else_uses():
+    """config/generalisation.yaml: development seeds no other suite draws, scenarios that no
+    training recipe, dev-suite cell or table cell uses, the tracker as neighbours."""
+    from giant_experiments.evaluation.table import paper
+
+    gen = load_dev_suite(config_dir() / "generalisation.yaml")
+    dev = load_dev_suite()
+    assert not set(gen.seeds()) & set(dev.seeds())
+    assert all(splits.split_of(s) == "dev" for s in gen.seeds())
+    assert gen.neighbours == "tracker" and (gen.success_min, gen.collision_max) == (0.9, 0.02)
+    names = {c.scenario for c in gen.cells}
+    used = {c.scenario for c in dev.cells} | set(json.dumps(paper()).split('"'))
+    for recipe in ("train.yaml", "train_paper.yaml", "train_drl_nav.yaml"):
+        used |= set(load_train_config(config_dir() / recipe).env.scenarios)
+    assert len(names) >= 5 and not names & used
+    assert max(c.agents for c in gen.cells) > load_train_config().env.max_robots
+
+
+def test_target_rule_boundaries():
+    suite = DevSuite(workers=1, success_min=0.9, collision_max=0.02,
+                     cells=[DevCell("circle_eval", 2, 1)])
+    assert meets_target({"success_rate": 0.9, "collision_rate": 0.02}, suite)
+    assert not meets_target({"success_rate": 0.899, "collision_rate": 0.0}, suite)
+    assert not meets_target({"success_rate": 1.0, "collision_rate": 0.021}, suite)
+
+
+def test_giant_eval_suite_reports_each_cell_against_the_target(tmp_path, capsys, monkeypatch):
+    """giant_eval --suite: the rows are dev_suite.evaluate_method's (the runner's), each
+    judged against the file's target; exit 0 when every cell meets it, 1 when one misses,
+    2 for a bad file."""
+    from giant_experiments.evaluation.cli import main
+    from giant_experiments.evaluation.runner import run_cell
+
+    cells = [{"scenario": "circle_eval", "agents": 3, "episodes": 2}]
+    out = tmp_path / "g.json"
+    assert main(["--method", "nh-orca", "--suite", str(write_suite(tmp_path, cells=cells)),
+                 "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    ref = run_cell("nh-orca", None, "circle_eval", 3, 2, 100000, "truth", "paper", 1,
+                   progress=False)
+    (cell,) = res["cells"]
+    assert cell["success_rate"] == pytest.approx(ref["success_rate"], abs=1e-12)
+    assert cell["meets_target"] and res["provenance"]["cpu_model"]
+    assert "circle_eval_3" in capsys.readouterr().out
+    # a cell that misses the target makes the exit code 1
+    def missing(*a, **k):
+        return {**res, "cells": [{**cell, "meets_target": False}]}
+
+    monkeypatch.setattr(dev_suite, "evaluate_method", missing)
+    assert main(["--method", "nh-orca", "--suite", str(write_suite(tmp_path, cells=cells))]) == 1
+    assert "MISSED" in capsys.readouterr().out
+    monkeypatch.undo()
+    assert main(["--method", "nh-orca", "--suite", str(write_suite(tmp_path, seed=5))]) == 2
+    assert "development seeds only" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- giant_curve

@@ -19,9 +19,12 @@ R = shared_params().robot.radius
 TRAINING = {"random": 25, "circle": 24, "plus": 4, "doorway": 5, "room": 8, "hallway": 8}
 EVALUATION = {"circle_eval": (10, 20, 40), "doorway_eval": (5, 10, 15),
               "corridor_eval": (8, 12, 16), "random_eval": (10, 20, 40)}
-# at the evaluation's 15 m scale: training-only (train.yaml) and development-only (dev suite)
+# at the evaluation's 15 m scale: training-only (train.yaml), development-only (dev suite)
+# and generalisation-only (config/generalisation.yaml)
 LARGE = {"doorway_train": (5, 16), "room_train": (8, 16), "dev_door_wide": (18,),
-         "dev_door_narrow_crowd": (20,), "dev_room_walls": (20,)}
+         "dev_door_narrow_crowd": (20,), "dev_room_walls": (20,), "gen_door_1m0": (15,),
+         "gen_door_deep": (12,), "gen_room_32walls": (16,), "gen_corridor_1m8": (12,),
+         "gen_random_32": (32,)}
 
 
 def check_valid(sc):

@@ -3,6 +3,7 @@
     giant_eval --method giant --scenario circle_eval --agents 20 --episodes 10 --json r.json
     giant_eval --method nh-orca --safety on --scenario doorway_eval --agents 10
     giant_eval --table --workers 2
+    giant_eval --method giant --suite config/generalisation.yaml --json g.json
 
 Episodes run in-process through the same cores the nodes use (see ``harness``); episode k
 of a run uses seed ``--seed + k``, so every episode is reproducible on its own.
@@ -11,11 +12,15 @@ of a run uses seed ``--seed + k``, so every episode is reproducible on its own.
 ablation) twice, the methods alone (comparable with the paper) and with the safety layer,
 on the TEST split, resumably (cells/ under --out); every rate with a 95 % bootstrap interval
 over episodes.
+
+--suite runs the cells of a development-split suite file (layouts never trained or tuned on,
+for instance) and exits 1 when a cell misses the file's success / collision target.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -62,6 +67,39 @@ def table(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
+def suite(args: argparse.Namespace) -> int:
+    """``--suite FILE``: every cell of a development-split suite (the format of
+    ``config/dev_suite.yaml``, e.g. ``config/generalisation.yaml``) for one method; 1 if a
+    cell misses the suite's target."""
+    from giant_common.provenance import stamp
+
+    from giant_experiments.training import dev_suite
+
+    try:
+        s = dev_suite.load_dev_suite(args.suite)
+        if args.workers_given:
+            s = dataclasses.replace(s, workers=args.workers)
+        result = dev_suite.evaluate_method(args.method, args.model, s,
+                                           safety=args.safety == "on")
+    except (ConfigError, ValueError, RuntimeError, FileNotFoundError) as e:
+        print(f"giant_eval: error: {e}", file=sys.stderr)
+        return 2
+    print(f"{'cell':32s} {'episodes':>8s} {'success %':>22s} {'collision %':>12s} target")
+    for c in result["cells"]:
+        lo, hi = c["success_rate_ci95"]
+        print(f"{c['key']:32s} {c['episodes']:8d} {100 * c['success_rate']:7.1f} "
+              f"[{100 * lo:5.1f}, {100 * hi:5.1f}] {100 * c['collision_rate']:12.1f} "
+              f"{'met' if c['meets_target'] else 'MISSED'}")
+    o = result["overall"]
+    print(f"overall: {o['robots']} robots, success {100 * o['success_rate']:.1f} %, "
+          f"collisions {100 * o['collision_rate']:.1f} %; target: success >= "
+          f"{100 * s.success_min:g} %, collisions <= {100 * s.collision_max:g} % per cell")
+    if args.json:
+        write_json(args.json, {"suite": str(args.suite), **result, "provenance": stamp(
+            ["giant_eval", *(args.argv or [])])})
+    return 0 if all(c["meets_target"] for c in result["cells"]) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="giant_eval", description=__doc__,
                                  epilog=textwrap.fill(SPLIT_RULE, 79),
@@ -94,12 +132,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--publish-only", action="store_true",
                     help="with --table: write the tables from the cells already stored under "
                          "--out and run no episode")
+    ap.add_argument("--suite", metavar="FILE",
+                    help="run every cell of a development-split suite YAML (the format of "
+                         "config/dev_suite.yaml, e.g. config/generalisation.yaml) for --method")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    args.workers_given = args.workers is not None
     args.workers = args.workers or ((os.cpu_count() or 1) if args.table else 1)
     if args.workers < 1 or any(n is not None and n < 1 for n in (args.episodes,
                                                                    args.ablation_episodes)):
         ap.error("--episodes, --ablation-episodes and --workers must be >= 1")
+    if args.suite:
+        if args.table or args.safety == "both":
+            ap.error("--suite runs one method, alone (--safety off) or with the layer (on)")
+        return suite(args)
     args.split = args.split or ("test" if args.table else "dev")
     args.seed = first_seed(args.split) if args.seed is None else args.seed
     if args.table:

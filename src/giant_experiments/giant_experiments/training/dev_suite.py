@@ -8,6 +8,9 @@ policy alone is weakest plus layouts no training world uses (``config/scenarios/
 so the choice rewards what the evaluation measures rather than what training already sees.
 The policy runs alone (no safety layer), with ground-truth neighbours (the yaml says why).
 
+The same format describes other development-split checks: ``config/generalisation.yaml``
+(layouts nothing else uses, with a per-cell target) runs with ``giant_eval --suite``.
+
 Selection score (``score``): overall success rate minus ``collision_weight`` x overall
 collision rate, both over every robot of every cell pooled; the highest score wins, the
 earlier snapshot on a tie.
@@ -71,6 +74,11 @@ class DevSuite(Checked):
     noise: str = param("paper", check=choice(*NOISE_MODES))
     workers: int = param(2, check=AT_LEAST_ONE)
     collision_weight: float = param(1.0, check=FINITE_NON_NEGATIVE)
+    # Per-cell targets that ``giant_eval --suite`` checks (the defaults: none).
+    success_min: float = param(0.0, check=in_range(0.0, 1.0),
+                               note="a cell passes with success >= this")
+    collision_max: float = param(1.0, check=in_range(0.0, 1.0),
+                                 note="... and collisions <= this")
     cells: Any = field(default_factory=tuple)
     """tuple[DevCell, ...]: checked by ``dev_cells`` (a list of mappings, which the flat
     parameter coercion does not take)."""
@@ -148,17 +156,33 @@ def score(overall: dict[str, float], suite: DevSuite) -> float:
     return float(overall["success_rate"] - suite.collision_weight * overall["collision_rate"])
 
 
+def meets_target(rates: dict[str, float], suite: DevSuite) -> bool:
+    """A cell's ``rates`` meet the suite's target: success >= ``success_min`` and
+    collisions <= ``collision_max``."""
+    return bool(rates["success_rate"] >= suite.success_min
+                and rates["collision_rate"] <= suite.collision_max)
+
+
 def evaluate(model_path: str | Path, variant: str, suite: DevSuite) -> dict[str, Any]:
     """Run the suite on the ONNX model ``model_path`` of training variant ``variant`` (the
-    policy alone). Returns per cell the success / collision / stuck rates with their 95 %
-    bootstrap intervals over episodes (``runner.cell_row``), the overall rates over every
-    robot, the selection ``score`` and the evaluation's wall and CPU seconds. Raises
-    ValueError for a non-development seed, RuntimeError for a failed episode."""
-    method = variants.variant(variant).method
+    policy alone): ``evaluate_method`` for the variant's evaluation method."""
+    return evaluate_method(variants.variant(variant).method, model_path, suite)
+
+
+def evaluate_method(method: str, model_path: str | Path | None, suite: DevSuite,
+                    safety: bool = False) -> dict[str, Any]:
+    """Run the suite for evaluation method ``method`` (``model_path``: its ONNX model, None
+    for the shipped one or a method without one), alone or behind the safety layer.
+    Returns per cell the success / collision / stuck rates with their 95 % bootstrap
+    intervals over episodes (``runner.cell_row``), the overall rates over every robot, the
+    selection ``score`` and the evaluation's wall and CPU seconds. Raises ValueError for a
+    non-development seed, RuntimeError for a failed episode."""
     splits.refuse_tuning_on_test(suite.seeds(), "dev_suite.evaluate")
-    make_policy(method, model_path)                  # fail fast: a missing or wrong model
-    jobs = [Job(c.key, method, str(model_path),
-                EpisodeSpec(c.scenario, c.agents, suite.seed + k, suite.neighbours, suite.noise))
+    make_policy(method, model_path, safety=safety)   # fail fast: a missing or wrong model
+    model = None if model_path is None else str(model_path)
+    jobs = [Job(c.key, method, model,
+                EpisodeSpec(c.scenario, c.agents, suite.seed + k, suite.neighbours, suite.noise,
+                            safety=safety))
             for c in suite.cells for k in range(c.episodes)]
     t0 = time.perf_counter()
     by_cell: dict[str, list[dict]] = defaultdict(list)
@@ -170,7 +194,7 @@ def evaluate(model_path: str | Path, variant: str, suite: DevSuite) -> dict[str,
     cells = []
     for c in suite.cells:
         row = cell_row(method, c.scenario, c.agents, suite.neighbours, suite.noise, suite.seed,
-                       by_cell[c.key])
+                       by_cell[c.key], safety=safety)
         cells.append({"key": c.key, "scenario": c.scenario, "agents": c.agents,
                       "episodes": row["episodes"], "robots": row["robots"],
                       **{k: row[k] for k in RATES}, **{k + "_ci95": row[k + "_ci95"]
@@ -178,7 +202,10 @@ def evaluate(model_path: str | Path, variant: str, suite: DevSuite) -> dict[str,
     pooled = aggregate([RobotRecord(**d) for rs in by_cell.values() for r in rs
                         for d in r["records"]])
     overall = {"robots": pooled["robots"], **{k: pooled[k] for k in RATES}}
-    return {"method": method, "model": str(model_path), "safety": False,
+    for c in cells:
+        c["meets_target"] = meets_target(c, suite)
+    return {"method": method, "model": model, "safety": safety,
+            "target": {"success_min": suite.success_min, "collision_max": suite.collision_max},
             "seeds": [suite.seeds()[0], suite.seeds()[-1]], "neighbours": suite.neighbours,
             "noise": suite.noise, "cells": cells, "overall": overall,
             "score": score(overall, suite), "score_rule": suite.score_rule,
