@@ -12,6 +12,7 @@ from giant_experiments.evaluation.metrics import (
     SUCCESS,
     RobotRecord,
     aggregate,
+    collision_partners,
     robot_records,
 )
 from giant_experiments.evaluation.table import Cell, load_cell, save_cell, write_table
@@ -58,6 +59,32 @@ def test_metrics_each_outcome():
     late = robot_records(np.array([ARRIVED]), np.array([130.0]), speeds[:, :1], moving[:, :1],
                          np.array([1.0]), 120.0)
     assert late[0].outcome == STUCK
+
+
+def test_collision_partners_are_what_the_robot_touched():
+    """Each collided robot's record names what it touched, checked against the geometry at
+    its final pose: the static world within its radius, or the named robot within two radii
+    (that robot collided too); old records without a partner count as unknown."""
+    from giant_common.geometry import clearance
+    from giant_common.robot import shared_params
+    from giant_experiments.evaluation.methods import make_policy
+
+    r = shared_params().robot.radius
+    res = run_episode(make_policy("ga3c-cadrl"), EpisodeSpec("corridor_eval", 8, 3, "truth",
+                                                            "paper", 15.0), record=True)
+    final = res.trajectory[-1]
+    partners = collision_partners(res.records)
+    assert partners["static"] >= 1 and partners["robot"] >= 1 and partners["unknown"] == 0
+    for i, rec in enumerate(res.records):
+        assert (rec.collided_with != "") == (rec.outcome == COLLISION)
+        if rec.collided_with == "static":
+            assert clearance(final[i:i + 1, :2], res.scenario.geometry)[0] <= r + 1e-6
+        elif rec.collided_with:
+            k = int(rec.collided_with.removeprefix("robot_"))
+            assert k != i and res.records[k].outcome == COLLISION
+            assert np.linalg.norm(final[i, :2] - final[k, :2]) <= 2 * r + 1e-6
+    old = [RobotRecord(COLLISION, 120.0, 5.0, 0.3), RobotRecord(SUCCESS, 9.0, 5.0, 0.6)]
+    assert collision_partners(old) == {"static": 0, "robot": 0, "unknown": 1}
 
 
 def test_episode_is_reproducible_and_scored():

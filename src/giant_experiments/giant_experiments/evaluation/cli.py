@@ -84,12 +84,14 @@ def suite(args: argparse.Namespace) -> int:
     except (ConfigError, ValueError, RuntimeError, FileNotFoundError) as e:
         print(f"giant_eval: error: {e}", file=sys.stderr)
         return 2
-    print(f"{'cell':32s} {'episodes':>8s} {'success %':>22s} {'collision %':>12s} target")
+    print(f"{'cell':24s} {'episodes':>8s} {'success %':>22s} {'collision %':>12s} "
+          f"{'static/robot':>13s} target")
     for c in result["cells"]:
         lo, hi = c["success_rate_ci95"]
-        print(f"{c['key']:32s} {c['episodes']:8d} {100 * c['success_rate']:7.1f} "
+        w = c["collisions_with"]
+        print(f"{c['key']:24s} {c['episodes']:8d} {100 * c['success_rate']:7.1f} "
               f"[{100 * lo:5.1f}, {100 * hi:5.1f}] {100 * c['collision_rate']:12.1f} "
-              f"{'met' if c['meets_target'] else 'MISSED'}")
+              f"{w['static']:>6d}/{w['robot']:<6d} {'met' if c['meets_target'] else 'MISSED'}")
     o = result["overall"]
     print(f"overall: {o['robots']} robots, success {100 * o['success_rate']:.1f} %, "
           f"collisions {100 * o['collision_rate']:.1f} %; target: success >= "

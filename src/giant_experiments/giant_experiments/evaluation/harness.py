@@ -310,7 +310,8 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
             stats.append(world.status.copy())
     speeds_a = np.array(speeds).reshape(-1, sc.n)
     moving_a = np.array(moving).reshape(-1, sc.n)
-    records = robot_records(world.status, world.event_time, speeds_a, moving_a, lengths, limit)
+    records = robot_records(world.status, world.event_time, speeds_a, moving_a, lengths, limit,
+                            world.collided_with)
     return EpisodeResult(spec, getattr(policy, "name", type(policy).__name__), records,
                          aggregate(records), time.perf_counter() - t_wall,
                          np.array(traj) if record else None,

@@ -27,19 +27,23 @@ class RobotRecord:
     travel_time_s: float
     astar_length_m: float
     avg_speed_mps: float
+    # What a collided robot touched ("static", or "robot_<k>" for robot k); "" otherwise, and
+    # in records stored before it was kept.
+    collided_with: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 def robot_records(status: np.ndarray, event_time: np.ndarray, speeds: np.ndarray,
-                  travelling: np.ndarray, astar_lengths: np.ndarray, max_time_s: float
-                  ) -> list[RobotRecord]:
+                  travelling: np.ndarray, astar_lengths: np.ndarray, max_time_s: float,
+                  collided_with: list[str | None] | None = None) -> list[RobotRecord]:
     """Records of the N robots of an episode.
 
     ``status`` (N,) final World statuses, ``event_time`` (N,) their event times,
     ``speeds`` (T, N) |v| commanded at each step and ``travelling`` (T, N) whether the robot
-    was still moving at that step, ``astar_lengths`` (N,) metres.
+    was still moving at that step, ``astar_lengths`` (N,) metres, ``collided_with`` (N,) the
+    World's collision partners (None where there was none).
     """
     out = []
     for i in range(len(status)):
@@ -51,7 +55,20 @@ def robot_records(status: np.ndarray, event_time: np.ndarray, speeds: np.ndarray
             outcome, t = STUCK, float(max_time_s)
         moving = travelling[:, i]
         speed = float(np.mean(np.abs(speeds[moving, i]))) if np.any(moving) else 0.0
-        out.append(RobotRecord(outcome, t, float(astar_lengths[i]), speed))
+        partner = (collided_with[i] or "") if collided_with and outcome == COLLISION else ""
+        out.append(RobotRecord(outcome, t, float(astar_lengths[i]), speed, partner))
+    return out
+
+
+def collision_partners(records: list[RobotRecord]) -> dict[str, int]:
+    """How many collisions were with the static world, with another robot, or are of
+    records that did not keep the partner: what a policy hits decides what to fix."""
+    out = {"static": 0, "robot": 0, "unknown": 0}
+    for r in records:
+        if r.outcome == COLLISION:
+            k = r.collided_with
+            out["static" if k == "static" else "robot" if k.startswith("robot") else
+                "unknown"] += 1
     return out
 
 

@@ -43,7 +43,12 @@ from giant_common.robot import shared_params
 
 from giant_experiments.evaluation.harness import EpisodeSpec, protocol, run_episode
 from giant_experiments.evaluation.methods import GIANT_METHODS, make_policy
-from giant_experiments.evaluation.metrics import RobotRecord, aggregate, bootstrap_intervals
+from giant_experiments.evaluation.metrics import (
+    RobotRecord,
+    aggregate,
+    bootstrap_intervals,
+    collision_partners,
+)
 from giant_experiments.evaluation.splits import TEST_FIRST_SEED, split_of
 from giant_experiments.evaluation.table import (
     Cell,
@@ -268,7 +273,8 @@ def cell_row(method: str, scenario: str, agents: int | None, neighbours: str, no
             "neighbours": neighbours, "noise": noise,
             "split": splits.pop() if len(splits) == 1 else "mixed",
             "episodes": len(episodes), "seed": seed, **aggregate(recs),
-            **bootstrap_intervals(per_episode), "fingerprint": fingerprint,
+            **bootstrap_intervals(per_episode), "collisions_with": collision_partners(recs),
+            "fingerprint": fingerprint,
             # the stamps of the runs (machine, date, commit) that computed its episodes
             "provenance": distinct(r.get("provenance") for r in episodes),
             "episode_records": [{k: v for k, v in r.items() if k != "key"} for r in episodes]}

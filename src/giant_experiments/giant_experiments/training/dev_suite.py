@@ -197,6 +197,7 @@ def evaluate_method(method: str, model_path: str | Path | None, suite: DevSuite,
                        by_cell[c.key], safety=safety)
         cells.append({"key": c.key, "scenario": c.scenario, "agents": c.agents,
                       "episodes": row["episodes"], "robots": row["robots"],
+                      "collisions_with": row["collisions_with"],
                       **{k: row[k] for k in RATES}, **{k + "_ci95": row[k + "_ci95"]
                                                       for k in RATES}})
     pooled = aggregate([RobotRecord(**d) for rs in by_cell.values() for r in rs
