@@ -48,7 +48,8 @@ ppo:                           # paper, Table I, except where marked
   init_log_std: -2.3           # action std exp(-2.3) = 0.1 when PPO starts from the BC actor (ours)
   critic_scale: 0.5            # ours: critic widths half the actor's (a quarter of its FLOPs)
 bc:                            # DAgger warm start from a privileged expert (ours)
-  expert: nh-orca              # nh-orca (the baseline, true states) | potential_field (built-in controller)
+  expert: nh-orca              # nh-orca (the baseline, true states) | nh-orca-safe (the same behind
+                               # the safety layer) | potential_field (built-in controller)
   robot_steps: 1.0e+6          # robot-steps of expert-labelled data collected
   beta_start: 1.0              # probability of executing the expert's action (DAgger mixing)
   beta_end: 0.0

@@ -1,5 +1,6 @@
 """Training pipeline: reward terms, GAE, PPO updates, checkpoints and export (no long runs)."""
 
+
 import numpy as np
 import pytest
 
@@ -149,7 +150,7 @@ def test_bad_config_is_a_clear_error():
     assert isinstance(ActorCritic("no_gnn"), ActorCritic)
 
 
-@pytest.mark.parametrize("expert", ["nh-orca", "potential_field"])
+@pytest.mark.parametrize("expert", ["nh-orca", "nh-orca-safe", "potential_field"])
 def test_experts_drive_the_training_worlds(tmp_path, expert):
     from giant_experiments.training.env import VecNavEnv
 
@@ -163,6 +164,44 @@ def test_experts_drive_the_training_worlds(tmp_path, expert):
         env.step(a)
     rates = env.pop_stats().rates()
     assert rates["episodes"] >= 2 and rates["success"] >= 0.7
+
+
+def test_safe_expert_is_nh_orca_behind_the_evaluation_safety_layer(tmp_path):
+    """nh-orca-safe labels are what giant_eval --safety on commands for NH-ORCA on the same
+    inputs (the evaluation's SafePolicy fed the worlds' noisy scans), step after step; the
+    shield only slows, so while no recovery runs the turn rates are plain NH-ORCA's."""
+    from giant_experiments.baselines import make_baseline
+    from giant_experiments.training.env import VecNavEnv
+    from giant_local_nav.policy_api import EpisodeContext
+    from giant_local_nav.safety import SafePolicy
+
+    cfg = tiny_config(tmp_path)
+    cfg.env.worlds, cfg.env.max_robots = 1, 10
+    cfg.env.scenarios, cfg.env.robots = ["room"], {"room": [10, 10]}
+    cfg.bc.expert = "nh-orca-safe"
+    env = VecNavEnv(cfg, seed=5)
+    bw = env.world
+    n = bw.scenarios[0].n
+    ref = SafePolicy(make_baseline("nh-orca"))
+    ref.reset(EpisodeContext.from_params(bw.scenarios[0].geometry, n, bw.params, seed=1))
+    plain = make_baseline("nh-orca")
+    plain.reset(EpisodeContext.from_params(bw.scenarios[0].geometry, n, env.sp))
+    scale = np.array([bw.params.robot.v_max, bw.params.robot.w_max])
+    acted = 0
+    for _ in range(600):                      # one 60 s training episode
+        step = env.expert_input(0)
+        every = env.expert_actions()          # once per step, as DAgger asks (it is stateful)
+        np.testing.assert_allclose(every[:n] * scale, np.asarray(ref.act(step)), atol=1e-12)
+        free = np.asarray(plain.act(step))
+        layer = env.experts[0].layer
+        if not layer.recovery.active(np.arange(n)).any():
+            np.testing.assert_allclose(every[:n, 1] * scale[1], free[:, 1], atol=1e-12)
+            assert np.all(every[:n, 0] * scale[0] <= free[:, 0] + 1e-12)
+        acted = int(layer.shielded.sum() + layer.recovery.started.sum())
+        env.step(every)
+        if bw.steps[0] == 0:                  # world 0 restarted: the episode is over
+            break
+    assert acted > 0                          # the layer slowed or took over some robot
 
 
 def test_dagger_replay_buffer_aggregates(tmp_path):

@@ -31,7 +31,7 @@ from giant_common.config import (
 )
 from giant_local_nav import variants
 
-EXPERTS = ("nh-orca", "potential_field")
+EXPERTS = ("nh-orca", "nh-orca-safe", "potential_field")
 DEVICES = ("auto", "cpu", "cuda")
 DRL_NAV = variants.DRL_NAV.key
 TRAIN_VARIANTS = variants.VARIANTS

@@ -217,8 +217,12 @@ class VecNavEnv:
         """Normalised actions of the privileged expert for every slot.
 
         ``nh-orca``: the NH-ORCA baseline per world with the true states of every robot and
-        the running target on its path; ``potential_field``: the built-in controller on the
-        shown running target with the true pose and the current scan.
+        the running target on its path; ``nh-orca-safe``: the same behind the safety layer
+        (``giant_local_nav.safety``, local_nav.yaml's settings) on each robot's noisy scans,
+        an expert that does not clip wall ends and door jambs and that backs out of
+        deadlocks, which plain NH-ORCA does at doors (its table rows alone and with the layer
+        say by how much); the student still runs alone. ``potential_field``: the built-in
+        controller on the shown running target with the true pose and the current scan.
         """
         if self.cfg.bc.expert == "potential_field":
             poses = self.world.poses.reshape(-1, 3)
@@ -230,35 +234,59 @@ class VecNavEnv:
                                 cmds[:, 1] / self.sp.robot.w_max])
 
     def _orca_commands(self) -> np.ndarray:
-        """(W*N, 2) NH-ORCA commands from the true state of every world."""
-        from giant_local_nav.policy_api import EpisodeContext, StepInput
+        """(W*N, 2) NH-ORCA commands (behind the safety layer for ``nh-orca-safe``) from the
+        true state of every world."""
+        out = np.zeros((self.W, self.N, 2))
+        if not hasattr(self, "experts") or len(self.experts) != self.W:
+            self.experts = [None] * self.W
+        for k in range(self.W):
+            if self.experts[k] is None:
+                self.experts[k] = self._new_expert(k)
+            out[k, :self.world.scenarios[k].n] = self.experts[k].act(self.expert_input(k))
+        return out.reshape(-1, 2)
+
+    @property
+    def safe_expert(self) -> bool:
+        return self.cfg.bc.expert == "nh-orca-safe"
+
+    def _new_expert(self, k: int):
+        """NH-ORCA for world ``k``'s episode, reset on its layout (behind the safety layer,
+        whose recovery draws from a per-episode counter: the environment's generators stay as
+        they are for the other experts)."""
+        from giant_local_nav.policy_api import EpisodeContext
 
         from giant_experiments.baselines import make_baseline
 
-        bw, N = self.world, self.N
-        out = np.zeros((self.W, N, 2))
-        if not hasattr(self, "experts") or len(self.experts) != self.W:
-            self.experts = [None] * self.W
-        wvel = bw.world_velocities
-        for k in range(self.W):
-            sc = bw.scenarios[k]
-            n = sc.n
-            if self.experts[k] is None:
-                self.experts[k] = make_baseline("nh-orca")
-                self.experts[k].reset(EpisodeContext.from_params(sc.geometry, n, self.sp))
-            poses = bw.poses[k, :n]
-            pts, v, _ = disc_neighbours(poses[None, :, :2], wvel[None, k, :n],
-                                        self.sp.robot.radius)
-            paths = [self.paths[k, i, :self.path_len[k, i]] for i in range(n)]
-            target = self.progress.target(self.paths[k, :n], poses, self.obs_cfg.horizon,
-                                          self.path_len[k, :n], rows=np.arange(n) + k * N,
-                                          advance=False).point
-            step = StepInput(np.zeros((n, 1)), poses, bw.velocities[k, :n], bw.goals[k, :n],
-                             paths, target, [np.column_stack([pts[0, i], v[0, i]])
-                                             for i in range(n)],
-                             bw.active[k, :n], float(bw.time[k]))
-            out[k, :n] = self.experts[k].act(step)
-        return out.reshape(-1, 2)
+        sc, seed = self.world.scenarios[k], 0
+        expert = make_baseline("nh-orca")
+        if self.safe_expert:
+            from giant_local_nav.safety import SafePolicy
+
+            expert = SafePolicy(expert)
+            self.expert_episodes = getattr(self, "expert_episodes", 0) + 1
+            seed = self.expert_episodes
+        # the safety layer reads the scans the worlds cast (the task's LiDAR)
+        expert.reset(EpisodeContext.from_params(
+            sc.geometry, sc.n, self.world.params if self.safe_expert else self.sp, seed=seed))
+        return expert
+
+    def expert_input(self, k: int):
+        """World ``k``'s true state as a ``StepInput`` (the robots' noisy scans for the safe
+        expert; NH-ORCA itself reads none)."""
+        from giant_local_nav.policy_api import StepInput
+
+        bw, N, n = self.world, self.N, self.world.scenarios[k].n
+        poses = bw.poses[k, :n]
+        pts, v, _ = disc_neighbours(poses[None, :, :2], bw.world_velocities[None, k, :n],
+                                    self.sp.robot.radius)
+        paths = [self.paths[k, i, :self.path_len[k, i]] for i in range(n)]
+        target = self.progress.target(self.paths[k, :n], poses, self.obs_cfg.horizon,
+                                      self.path_len[k, :n], rows=np.arange(n) + k * N,
+                                      advance=False).point
+        scans = self.history.frames[k * N:k * N + n, -1] if self.safe_expert else np.zeros((n, 1))
+        return StepInput(scans, poses, bw.velocities[k, :n], bw.goals[k, :n], paths, target,
+                         [np.column_stack([pts[0, i], v[0, i]]) for i in range(n)],
+                         bw.active[k, :n], float(bw.time[k]))
 
     # ------------------------------------------------------------------ stepping
     def step(self, actions: np.ndarray) -> Step:
