@@ -12,6 +12,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from giant_common.provenance import stamp  # noqa: E402
 from giant_experiments.training import dev_suite  # noqa: E402
 from giant_experiments.training.checkpoint import load_checkpoint  # noqa: E402
 from giant_experiments.training.config import from_dict  # noqa: E402
@@ -115,6 +116,7 @@ def test_snapshots_at_the_wall_times_best_kept_and_shipped_across_a_resume(tmp_p
     card = (tmp_path / "ship" / "giant.md").read_text()
     assert "best development-split snapshot, update 5" in card
     assert "status: finished: wall-clock cap reached" in card
+    assert f"trained on: {stamp()['cpu_model']}" in card      # from the run's provenance.jsonl
     assert "giant_dev_curve.csv" in card and (tmp_path / "ship" / "giant_dev_curve.png").exists()
 
 

@@ -575,12 +575,33 @@ def selection_lines(state: dict, dev_curve: tuple[Path, Path | None] | None,
             f"{state.get('eval_s', 0.0) / 3600:.2f} h, not in the curve's training hours"]
 
 
+def training_machines(out: Path) -> list[str]:
+    """The distinct machines (CPU model, logical cores) of a run's starts and resumes, from
+    ``<out>/provenance.jsonl``: the wall time and steps of a card depend on them."""
+    seen: list[str] = []
+    try:
+        lines = (out / "provenance.jsonl").read_text().splitlines()
+    except OSError:
+        return seen
+    for line in lines:
+        try:
+            d = json.loads(line)
+        except ValueError:
+            continue
+        m = f"{d.get('cpu_model', '?')} ({d.get('logical_cores', '?')} logical cores)"
+        if m not in seen:
+            seen.append(m)
+    return seen
+
+
 def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
                      last: dict | None, curve: Path | None = None,
                      extra: dict[str, dict] | None = None,
-                     selection: list[str] | None = None) -> None:
+                     selection: list[str] | None = None,
+                     machines: list[str] | None = None) -> None:
     """The model card; ``extra`` maps further section titles to JSON-able configs,
-    ``selection`` holds the lines on the shipped checkpoint (``selection_lines``)."""
+    ``selection`` holds the lines on the shipped checkpoint (``selection_lines``),
+    ``machines`` the CPUs the training ran on (``training_machines``)."""
     trained = state.get("commands") or ["(not recorded)"]
     lines = [f"# {path.stem} model card", "",
              f"- variant: `{cfg.variant}`",
@@ -592,6 +613,7 @@ def write_model_card(path: Path, cfg: TrainConfig, state: dict, argv: list[str],
              f"- updates: {state['update']}",
              f"- wall time: {spent_s(state) / 3600:.2f} h ({state['wall_s'] / 3600:.2f} h "
              f"training + {state.get('eval_s', 0.0) / 3600:.2f} h dev-suite evaluation)",
+             "- trained on: " + ("; ".join(machines) if machines else "(not recorded)"),
              "- status: " + card_status(cfg, state), *(selection or []),
              "- produced by this repository's `giant_train` "
              "(giant_experiments/training); config below",
@@ -763,7 +785,8 @@ def export(trainer: Trainer, out: Path, dest: Path, argv: list[str]) -> Path:
             rows = list(csv.DictReader(f))
     write_model_card(model.with_suffix(".md"), cfg, trainer.state, argv,
                      rows[-1] if rows else None, learning, task.card_sections() or None,
-                     selection_lines(trainer.state, dev_curve, shipped_best))
+                     selection_lines(trainer.state, dev_curve, shipped_best),
+                     training_machines(out))
     print(f"giant_train: wrote {model}")
     return model
 
