@@ -61,6 +61,8 @@ def test_drl_nav_recipe_is_the_one_its_model_was_trained_with():
         for k in ("snapshot_every_s", "max_wall_h", "collect_threads"):
             d.pop(k, None)
         d["ppo"].pop("critic_scale", None)
+    # fields added since: the recipe keeps what the code did before them
+    assert recipe["ppo"].pop("anneal_lr") is False and "anneal_lr" not in trained["ppo"]
     trained["env"]["scenarios"] = list(trained["env"]["scenarios"])
     recipe["env"]["scenarios"] = list(recipe["env"]["scenarios"])
     assert recipe == trained
@@ -112,6 +114,34 @@ def test_wall_clock_cap_ends_training(tmp_path):
     assert not tr.done()
     tr.state["wall_s"] = 0.5 * 3600
     assert tr.done()
+
+
+def test_annealed_learning_rates_fall_with_the_spent_budget(tmp_path):
+    """ppo.anneal_lr: each PPO update runs at lr x (1 - spent fraction of the budget), the
+    wall cap's (training + evaluation time) or the PPO steps', whichever is further; off,
+    the rates stay as configured."""
+    def trainer(anneal):
+        cfg = from_dict({"seed": 1, "threads": 1, "output_dir": str(tmp_path), "max_wall_h": 1.0,
+                         "env": {"worlds": 1, "max_robots": 2,
+                                 "robots": {n: [1, 2] for n in ("random", "circle", "plus",
+                                                                "doorway", "room", "hallway")}},
+                         "bc": {"robot_steps": 0},
+                         "ppo": {"robot_steps": 1e9, "rollout_steps": 4, "minibatch": 8,
+                                 "epochs": 1, "anneal_lr": anneal}})
+        return Trainer(cfg, tmp_path, torch.device("cpu"))
+
+    tr = trainer(True)
+    tr.state.update(wall_s=1800.0, eval_s=900.0)          # 3/4 of the hour spent
+    tr.ppo_round()
+    assert tr.opt_actor.param_groups[0]["lr"] == pytest.approx(0.25 * tr.cfg.ppo.lr_actor)
+    assert tr.opt_critic.param_groups[0]["lr"] == pytest.approx(0.25 * tr.cfg.ppo.lr_critic)
+    tr.state.update(wall_s=0.0, eval_s=0.0, ppo_steps=0.9e9)   # or the steps' 90 %
+    tr.ppo_round()
+    assert tr.opt_actor.param_groups[0]["lr"] == pytest.approx(0.1 * tr.cfg.ppo.lr_actor)
+    off = trainer(False)
+    off.state.update(wall_s=1800.0, eval_s=900.0)
+    off.ppo_round()
+    assert off.opt_actor.param_groups[0]["lr"] == off.cfg.ppo.lr_actor
 
 
 @pytest.mark.parametrize("name", ["doorway_train", "room_train"])

@@ -86,6 +86,8 @@ class PPOConfig(Checked):
     init_log_std: float = param(-2.3, check=FINITE)
     critic_scale: float = param(1.0, check=in_range(0.05, 1.0),
                                 note="critic widths x this (1 = the actor's, the paper's)")
+    anneal_lr: bool = param(False, note="both learning rates fall linearly to 0 over the "
+                                        "budget (CleanRL's anneal_lr); false = constant")
 
 
 @dataclass

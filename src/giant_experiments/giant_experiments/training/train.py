@@ -283,6 +283,10 @@ class Trainer:
                        ro.truncated, ro.bootstrap, p.gamma, p.gae_lambda)
         data = ro.flat_alive(adv, ret)
         warm = self.state["ppo_updates"] >= p.critic_warmup_updates
+        scale = self.lr_scale()
+        for opt, lr in ((self.opt_actor, p.lr_actor), (self.opt_critic, p.lr_critic)):
+            for group in opt.param_groups:
+                group["lr"] = lr * scale
         stats = ppo_update(self.model, self.opt_actor, self.opt_critic, data, p, self.rng,
                            self.device, actor=warm)
         n = int(ro.alive.sum())
@@ -291,6 +295,19 @@ class Trainer:
         return {"stage": "ppo" if warm else "critic", "robot_steps": n,
                 "reward_per_step": float(ro.rewards[ro.alive].mean()) if n else float("nan"),
                 **stats}
+
+    def lr_scale(self) -> float:
+        """The learning rates' factor for the next PPO update: 1 without ``ppo.anneal_lr``,
+        else 1 - the budget's spent fraction (the wall-clock cap's or the PPO robot-step
+        budget's, whichever is further), so that late updates, when the policy is nearly
+        done, move it less and one bad step cannot undo hours of training."""
+        p, st = self.cfg.ppo, self.state
+        if not p.anneal_lr:
+            return 1.0
+        frac = st["ppo_steps"] / p.robot_steps if p.robot_steps > 0 else 0.0
+        if self.cfg.max_wall_h > 0:
+            frac = max(frac, spent_s(st) / (self.cfg.max_wall_h * 3600.0))
+        return max(0.0, 1.0 - frac)
 
     def done(self) -> bool:
         """The PPO budget is spent, or the wall-clock cap (``max_wall_h``) is reached."""
