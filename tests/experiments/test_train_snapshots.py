@@ -149,6 +149,11 @@ def test_the_wall_cap_counts_evaluation_time(tmp_path, monkeypatch):
     assert tr.run(progress=False) == 0 and tr.done()
     assert tr.state["update"] == 2 and tr.state["wall_s"] == 2 * STEP_S
     assert "wall-clock cap reached" in card_status(tr.cfg, tr.state)
+    # the last evaluation's length is kept free for the final snapshot
+    tr.state.update(wall_s=10.0, eval_s=0.0, dev_curve=[{"eval_s": 45.0}])
+    assert not tr.done()
+    tr.state["dev_curve"] = [{"eval_s": 50.0}]
+    assert tr.done()
 
 
 def test_ctrl_c_during_an_evaluation_saves_and_resume_evaluates_it_again(tmp_path,

@@ -310,10 +310,11 @@ class Trainer:
         return max(0.0, 1.0 - frac)
 
     def done(self) -> bool:
-        """The PPO budget is spent, or the wall-clock cap (``max_wall_h``) is reached."""
-        cap = self.cfg.max_wall_h
+        """The PPO budget is spent, or the wall-clock cap (``max_wall_h``) is reached, with
+        room left for the final snapshot's evaluation (as long as the last one took), so
+        that the whole command stays within the cap."""
         return (self.state["ppo_steps"] >= self.cfg.ppo.robot_steps
-                or (cap > 0 and spent_s(self.state) >= cap * 3600.0))
+                or wall_cap_reached(self.cfg, self.state))
 
     def step(self) -> dict[str, Any]:
         t0 = time.perf_counter()
@@ -553,12 +554,22 @@ def spent_s(state: dict) -> float:
     return float(state["wall_s"]) + float(state.get("eval_s", 0.0))
 
 
+def wall_cap_reached(cfg: TrainConfig, state: dict) -> bool:
+    """``max_wall_h`` is reached: the time spent (``spent_s``) plus, when snapshots are on,
+    as long as the last evaluation took, kept for the final snapshot's."""
+    cap = cfg.max_wall_h
+    curve = state.get("dev_curve") or []
+    reserve = (float(curve[-1].get("eval_s", 0.0))
+               if cfg.snapshot_every_s > 0 and curve else 0.0)
+    return cap > 0 and spent_s(state) + reserve >= cap * 3600.0
+
+
 def card_status(cfg: TrainConfig, state: dict) -> str:
     """The model card's status line: which stopping rule ended the run, if any did."""
     cap = cfg.max_wall_h
     if state["bc_steps"] >= cfg.bc.robot_steps and state["ppo_steps"] >= cfg.ppo.robot_steps:
         return "finished: the configured budgets are spent"
-    if state["bc_steps"] >= cfg.bc.robot_steps and cap > 0 and spent_s(state) >= cap * 3600:
+    if state["bc_steps"] >= cfg.bc.robot_steps and wall_cap_reached(cfg, state):
         return (f"finished: wall-clock cap reached (max_wall_h = {cap:g} h of training and "
                 f"dev-suite evaluation, "
                 f"before the {cfg.ppo.robot_steps:.3g} PPO robot-step budget)")
