@@ -219,9 +219,9 @@ class VecNavEnv:
         ``nh-orca``: the NH-ORCA baseline per world with the true states of every robot and
         the running target on its path; ``nh-orca-safe``: the same behind the safety layer
         (``giant_local_nav.safety``, local_nav.yaml's settings) on each robot's noisy scans,
-        an expert that does not clip wall ends and door jambs and that backs out of
-        deadlocks, which plain NH-ORCA does at doors (its table rows alone and with the layer
-        say by how much); the student still runs alone. ``potential_field``: the built-in
+        a teacher meant not to clip wall ends and door jambs and to back out of deadlocks
+        (compare the two on the development split, ``giant_eval --method nh-orca --safety
+        on|off``); the student still runs alone. ``potential_field``: the built-in
         controller on the shown running target with the true pose and the current scan.
         """
         if self.cfg.bc.expert == "potential_field":
