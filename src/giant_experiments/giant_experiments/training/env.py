@@ -119,6 +119,10 @@ class VecNavEnv:
         self.target = np.zeros((self.W * self.N, 2))
         self.obs_poses = np.zeros((self.W * self.N, 3))
         self.obs = self._observe()
+        # the DAgger experts, one per world (built on demand), and the safe expert's episode
+        # counter (its recovery's seed)
+        self.experts: list = [None] * self.W
+        self.expert_episodes = 0
 
     def __getstate__(self) -> dict:
         """Checkpoints pickle the environment; the planner (compiled tcod graph) is rebuilt."""
@@ -136,8 +140,10 @@ class VecNavEnv:
             state.pop("variant", None)
             state["task"] = (make_task(state["cfg"], state["sp"], obs_cfg) if drl is None
                              else DrlNavTask(drl, state["sp"], obs_cfg))
+        state.setdefault("expert_episodes", 0)
         self.__dict__.update(state)
         self.planner = GlobalPlanner()
+        self.experts = [None] * self.W
 
     @property
     def obs_cfg(self) -> ObservationConfig:
@@ -237,8 +243,6 @@ class VecNavEnv:
         """(W*N, 2) NH-ORCA commands (behind the safety layer for ``nh-orca-safe``) from the
         true state of every world."""
         out = np.zeros((self.W, self.N, 2))
-        if not hasattr(self, "experts") or len(self.experts) != self.W:
-            self.experts = [None] * self.W
         for k in range(self.W):
             if self.experts[k] is None:
                 self.experts[k] = self._new_expert(k)
@@ -263,7 +267,7 @@ class VecNavEnv:
             from giant_local_nav.safety import SafePolicy
 
             expert = SafePolicy(expert)
-            self.expert_episodes = getattr(self, "expert_episodes", 0) + 1
+            self.expert_episodes += 1
             seed = self.expert_episodes
         # the safety layer reads the scans the worlds cast (the task's LiDAR)
         expert.reset(EpisodeContext.from_params(
@@ -321,8 +325,7 @@ class VecNavEnv:
             for k in reset:
                 bw.reset_world(int(k), self._sample_scenario())
                 self._plan_world(int(k))
-                if getattr(self, "experts", None):
-                    self.experts[int(k)] = None
+                self.experts[int(k)] = None
             slots = (reset[:, None] * N + np.arange(N)[None]).ravel()
             self.history.reset(slots)
             fresh = self._observe(reset)
