@@ -609,3 +609,21 @@ def test_publish_only_writes_the_stored_cells_and_runs_nothing(tmp_path, tiny_ta
     table = json.loads((tmp_path / "table.json").read_text())
     assert [r["method"] for r in table] == ["nh-orca", "nh-orca"]
     assert "| success | giant |" not in (tmp_path / "table.md").read_text()   # no cell yet
+
+
+def _blas_threads() -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+
+def test_evaluation_workers_run_one_blas_thread():
+    """Each evaluation worker takes a core; OpenBLAS threads on top of that oversubscribe the
+    machine (GA3C-CADRL's episodes ran about 4x slower that way)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from giant_experiments.evaluation.runner import one_blas_thread
+
+    with ProcessPoolExecutor(1, initializer=one_blas_thread) as pool:
+        inside = pool.submit(_blas_threads).result()
+    assert inside and all(n == 1 for n in inside)

@@ -115,6 +115,16 @@ def run_job(job: Job) -> dict:
     return out
 
 
+def one_blas_thread() -> None:
+    """Worker initializer: one BLAS thread per worker process. The workers already take one
+    core each; the methods' small matrix products (GA3C-CADRL's network, the trackers'
+    filters) run slower, not faster, when OpenBLAS spreads them over the cores the other
+    workers use (its threads spin-wait for each other)."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1, user_api="blas")
+
+
 def run_jobs(jobs: Iterable[Job], workers: int) -> Iterator[dict]:
     """``run_job`` results in completion order; ``workers`` > 1 runs them on processes,
     heaviest first. Interrupting the iteration (Ctrl-C) cancels what has not started.
@@ -125,7 +135,7 @@ def run_jobs(jobs: Iterable[Job], workers: int) -> Iterator[dict]:
         for j in jobs:
             yield run_job(j) | {"provenance": run}
         return
-    pool = ProcessPoolExecutor(workers)
+    pool = ProcessPoolExecutor(workers, initializer=one_blas_thread)
     try:
         pending = {pool.submit(run_job, j) for j in jobs}
         while pending:
