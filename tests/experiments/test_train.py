@@ -491,3 +491,33 @@ def test_checkpoint_of_classes_under_their_old_module_names_loads(tmp_path, monk
     assert type(got) is RewardConfig
     assert got == RewardConfig(goal=7.0, collision=-3.0, social=-0.5, personal_space=0.2,
                                progress=1.5)
+
+
+def test_lidar_neighbours_are_the_robots_the_beams_hit(tmp_path):
+    """env.neighbours: lidar keeps in each robot's graph only the robots its own beams return
+    from now (what its tracker would report), within the graph's range; range keeps all."""
+    from giant_experiments.training.env import VecNavEnv
+    from giant_local_nav.observation import disc_closest_points
+
+    counts = {}
+    for mode in ("range", "lidar"):
+        cfg = tiny_config(tmp_path)
+        cfg.env.worlds, cfg.env.max_robots, cfg.env.noise = 1, 10, False
+        cfg.env.scenarios, cfg.env.robots = ["doorway"], {"doorway": [10, 10]}
+        cfg.env.neighbours = mode
+        env = VecNavEnv(cfg, seed=6)
+        bw, k_max, rng_max = env.world, env.obs_cfg.max_neighbours, env.obs_cfg.neighbour_range
+        counts[mode] = []
+        for _ in range(80):
+            obs = env.step(env.expert_actions()).obs
+            pos = bw.poses[0, :, :2]
+            closest = disc_closest_points(pos[None, :], pos[:, None], bw.params.robot.radius)
+            near = np.hypot(*(closest - pos[:, None]).transpose(2, 0, 1)) <= rng_max
+            np.fill_diagonal(near, False)
+            if mode == "lidar":
+                near &= bw.scan(robot_hits=True)[1][0] > 0
+            want = np.minimum(near.sum(axis=1), k_max)
+            np.testing.assert_array_equal(obs["mask"][:10].sum(axis=1), want)
+            counts[mode].append(want)
+    lidar, full = np.array(counts["lidar"]), np.array(counts["range"])
+    assert lidar.sum() < full.sum()           # walls and other robots hide some

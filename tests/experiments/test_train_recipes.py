@@ -63,6 +63,7 @@ def test_drl_nav_recipe_is_the_one_its_model_was_trained_with():
         d["ppo"].pop("critic_scale", None)
     # fields added since: the recipe keeps what the code did before them
     assert recipe["ppo"].pop("anneal_lr") is False and "anneal_lr" not in trained["ppo"]
+    assert recipe["env"].pop("neighbours") == "range" and "neighbours" not in trained["env"]
     trained["env"]["scenarios"] = list(trained["env"]["scenarios"])
     recipe["env"]["scenarios"] = list(recipe["env"]["scenarios"])
     assert recipe == trained

@@ -123,3 +123,59 @@ def test_per_robot_lidar_specs():
     assert r1[0, 256] == pytest.approx(1.8, abs=1e-3)
     with pytest.raises(ValueError, match="different LiDAR specs"):
         w.scan()
+
+
+def brute_force_hits(o, discs, segs, spec):
+    """Per disc, the beams whose nearest return (within range) is that disc."""
+    hits = np.zeros(len(discs), dtype=int)
+    for a in o[2] + beam_angles(spec):
+        c, s = math.cos(a), math.sin(a)
+        best, who = spec.range_max, -1
+        for j, (x, y, rad) in enumerate(discs):
+            dx, dy = x - o[0], y - o[1]
+            b = dx * c + dy * s
+            disc = b * b - (dx * dx + dy * dy - rad * rad)
+            if disc >= 0 and 0 <= b - math.sqrt(disc) < best:
+                best, who = b - math.sqrt(disc), j
+        for x1, y1, x2, y2 in segs:
+            ex, ey, qx, qy = x2 - x1, y2 - y1, x1 - o[0], y1 - o[1]
+            den = c * ey - s * ex
+            if abs(den) > 1e-15:
+                t, u = (qx * ey - qy * ex) / den, (qx * s - qy * c) / den
+                if 0 <= t < best and 0 <= u <= 1:
+                    best, who = t, -1
+        if who >= 0:
+            hits[who] += 1
+    return hits
+
+
+def test_disc_hits_match_brute_force():
+    """Which bodies the beams return from (what a LiDAR tracker can see), against a per-beam
+    ray cast: occluded discs and discs behind walls get no beams."""
+    rng = np.random.default_rng(2)
+    checked = 0
+    for _ in range(25):
+        discs = np.column_stack([rng.uniform(-3, 3, (8, 2)), rng.uniform(0.1, 0.6, 8)])
+        segs = rng.uniform(-4, 4, (5, 4))
+        o = np.array([0.0, 0.0, rng.uniform(-3, 3)])
+        if np.any(np.hypot(discs[:, 0], discs[:, 1]) <= discs[:, 2]):
+            continue
+        r, hits = scan(o[None, None], SPEC, discs=discs[None], segments=segs[None],
+                       disc_hits=True)
+        np.testing.assert_array_equal(hits[0, 0], brute_force_hits(o, discs, segs, SPEC))
+        np.testing.assert_array_equal(r, scan(o[None, None], SPEC, discs=discs[None],
+                                              segments=segs[None]))
+        checked += 1
+    assert checked >= 15
+
+
+def test_disc_hits_geometry():
+    """A disc of radius 0.2 m 2 m ahead subtends +-5.7 degrees: 3 of the 3-degree beams; a
+    second one straight behind it, and one behind a wall, are not seen."""
+    o = np.array([[[0.0, 0.0, 0.0]]])
+    discs = np.array([[[2.0, 0.0, 0.2], [3.0, 0.0, 0.2], [0.0, 2.0, 0.2]]])
+    wall = np.array([[[-1.0, 1.0, 1.0, 1.0]]])
+    _, hits = scan(o, SPEC, discs=discs, segments=wall, disc_hits=True)
+    assert hits[0, 0].tolist() == [3, 0, 0]
+    _, hits = scan(o, SPEC, discs=discs, disc_hits=True)
+    assert hits[0, 0].tolist() == [3, 0, 3]

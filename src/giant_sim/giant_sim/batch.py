@@ -167,10 +167,13 @@ class BatchWorld:
         self.velocities = c
         self.steps += 1
 
-    def scan(self, worlds: np.ndarray | None = None) -> np.ndarray:
+    def scan(self, worlds: np.ndarray | None = None, robot_hits: bool = False
+             ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         """True ranges (W, N, beams) for every robot (padded robots read max range).
 
         ``worlds`` restricts the scan to those world indices (then (len(worlds), N, beams)).
+        ``robot_hits``: also return (W, N, N) how many of robot i's beams return from robot j
+        (``lidar.scan``'s ``disc_hits``; 0 for padded slots): the robots each one can see.
         """
         w = slice(None) if worlds is None else np.asarray(worlds)
         poses, exists = self.poses[w], self.exists[w]
@@ -178,12 +181,22 @@ class BatchWorld:
                                                axis=-1), self.obstacles[w]], axis=1)
         mask = np.concatenate([exists, self.obs_mask[w]], axis=1)
         self_index = np.broadcast_to(np.arange(self.N), exists.shape)
-        out = lidar.scan(poses, self.params.lidar, discs=discs, disc_mask=mask,
+        res = lidar.scan(poses, self.params.lidar, discs=discs, disc_mask=mask,
                          self_index=self_index, segments=self.segments[w],
-                         seg_mask=self.seg_mask[w])
+                         seg_mask=self.seg_mask[w], disc_hits=robot_hits)
+        out, hits = res if robot_hits else (res, None)
         out[~exists] = self.params.lidar.range_max
-        return out
+        if not robot_hits:
+            return out
+        hits = hits[:, :, :self.N].copy()
+        hits[~exists] = 0
+        return out, hits
 
-    def observe_scans(self, worlds: np.ndarray | None = None) -> np.ndarray:
-        """Scans with the paper's LiDAR noise (when enabled)."""
-        return self.noise.lidar(self.scan(worlds), self.params.lidar.range_max)
+    def observe_scans(self, worlds: np.ndarray | None = None, robot_hits: bool = False
+                      ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+        """Scans with the paper's LiDAR noise (when enabled); ``robot_hits`` as ``scan``'s
+        (counted on the true ranges)."""
+        if not robot_hits:
+            return self.noise.lidar(self.scan(worlds), self.params.lidar.range_max)
+        ranges, hits = self.scan(worlds, robot_hits=True)
+        return self.noise.lidar(ranges, self.params.lidar.range_max), hits

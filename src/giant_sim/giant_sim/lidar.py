@@ -63,13 +63,18 @@ def _beam_candidates(centre: np.ndarray, half: np.ndarray, spec: LidarParams
 def scan(origins: np.ndarray, spec: LidarParams, *,
          discs: np.ndarray | None = None, disc_mask: np.ndarray | None = None,
          self_index: np.ndarray | None = None,
-         segments: np.ndarray | None = None, seg_mask: np.ndarray | None = None) -> np.ndarray:
+         segments: np.ndarray | None = None, seg_mask: np.ndarray | None = None,
+         disc_hits: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Ranges (W, M, beams) seen from ``origins`` (W, M, 3: x, y, heading).
 
     discs (W, D, 3) are every round body in each world (other robots and obstacles) with an
     optional validity mask (W, D); ``self_index`` (W, M) is, for each scanning robot, the index
     of its own disc in ``discs`` (-1 for none), which it does not see. segments (W, S, 4) are
     walls, with an optional mask (W, S). A LiDAR whose origin lies inside a disc reads 0.
+
+    ``disc_hits``: also return (W, M, D) how many of each robot's beams return from each disc
+    (the nearest thing on the beam, within range): which bodies the LiDAR actually sees, and
+    so what a LiDAR tracker can report, as opposed to everything within range.
     """
     origins = np.asarray(origins, dtype=float)
     W, M = origins.shape[:2]
@@ -80,6 +85,7 @@ def scan(origins: np.ndarray, spec: LidarParams, *,
     flat_out = out.reshape(-1)
     ox, oy, oth = origins[..., 0], origins[..., 1], origins[..., 2]
     inside = np.zeros((W, M), dtype=bool)
+    disc_returns = None     # (flat beam index, range, flat (world, robot, disc) index)
 
     if discs is not None and discs.shape[1] > 0:
         dx = discs[:, None, :, 0] - ox[:, :, None]
@@ -108,6 +114,7 @@ def scan(origins: np.ndarray, spec: LidarParams, *,
             t = along[ok] - np.sqrt(disc_term[ok])
             idx = ((wi[entry] * M + mi[entry]) * n + k)[ok]
             np.minimum.at(flat_out, idx, np.minimum(t, rmax))
+            disc_returns = (idx, t, ((wi * M + mi) * discs.shape[1] + ji)[entry][ok])
 
     if segments is not None and segments.shape[1] > 0:
         ax = segments[:, None, :, 0] - ox[:, :, None]
@@ -143,4 +150,12 @@ def scan(origins: np.ndarray, spec: LidarParams, *,
             np.minimum.at(flat_out, idx, np.minimum(t[ok], rmax))
 
     out[inside] = 0.0
-    return out
+    if not disc_hits:
+        return out
+    hits = np.zeros((W, M, 0 if discs is None else discs.shape[1]), dtype=np.int64)
+    if disc_returns is not None:
+        idx, t, pair = disc_returns
+        # a beam returns from the disc that set its (final) range; robots inside a disc see none
+        won = (t < rmax) & (t <= flat_out[idx]) & ~inside.reshape(-1)[idx // n]
+        np.add.at(hits.reshape(-1), pair[won], 1)
+    return out, hits

@@ -32,6 +32,7 @@ from giant_common.config import (
 from giant_local_nav import variants
 
 EXPERTS = ("nh-orca", "nh-orca-safe", "potential_field")
+NEIGHBOUR_VISIBILITY = ("range", "lidar")
 DEVICES = ("auto", "cpu", "cuda")
 DRL_NAV = variants.DRL_NAV.key
 TRAIN_VARIANTS = variants.VARIANTS
@@ -54,6 +55,10 @@ class EnvConfig(Checked):
     ``robot_ranges`` (a mapping of lists, which the flat parameter coercion does not take)."""
     max_episode_s: float = param(60.0, check=POSITIVE)
     noise: bool = param(True)
+    neighbours: str = param("range", check=choice(*NEIGHBOUR_VISIBILITY),
+                            note="range: every robot within LiDAR range (ground truth); lidar: "
+                                 "only robots the observer's own beams hit now, as its LiDAR "
+                                 "tracker reports them (tracks are published only while seen)")
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -203,7 +203,13 @@ class VecNavEnv:
             poses[..., :2] += self.noise_rng.uniform(-p, p, poses[..., :2].shape)
             vel += self.noise_rng.uniform(-v, v, vel.shape)
             wvel = wvel + self.noise_rng.uniform(-v, v, wvel.shape)
-        self.history.push(bw.observe_scans(widx).reshape(len(slots), -1), slots)
+        visible = None
+        if self.ec.neighbours == "lidar":
+            scans, hits = bw.observe_scans(widx, robot_hits=True)
+            visible = hits > 0
+        else:
+            scans = bw.observe_scans(widx)
+        self.history.push(scans.reshape(len(slots), -1), slots)
         flat_poses = poses.reshape(-1, 3)
         target = self.progress.target(self.paths[widx].reshape(len(slots), -1, 2), flat_poses,
                                       self.obs_cfg.horizon, self.path_len[widx].reshape(-1),
@@ -212,7 +218,7 @@ class VecNavEnv:
         self.obs_poses[slots] = flat_poses
         return self.task.observation(Perception(
             self.history.frames[slots], flat_poses, vel.reshape(-1, 2),
-            bw.goals[widx].reshape(-1, 2), target, poses[..., :2], wvel, bw.exists[widx]))
+            bw.goals[widx].reshape(-1, 2), target, poses[..., :2], wvel, bw.exists[widx], visible))
 
     @property
     def alive(self) -> np.ndarray:

@@ -26,6 +26,7 @@ from giant_local_nav.observation import (
     build_observation,
     disc_neighbours,
     neighbour_graph,
+    other_indices,
 )
 
 from giant_experiments.baselines.drl_nav import (
@@ -50,7 +51,8 @@ class Perception:
     Flat per robot: ``frames`` (B, F, beams) scan history in metres, ``poses`` (B, 3),
     own ``velocities`` (B, 2) as (v, w), ``goals`` (B, 2) and the running ``target``.
     Per world, for neighbour features: ``positions`` and ``world_velocities`` (W', N, 2),
-    ``present`` (W', N) the slots that hold a robot.
+    ``present`` (W', N) the slots that hold a robot, ``visible`` (W', N, N) whether robot i
+    perceives robot j (None: every present robot, within the LiDAR range the graph keeps).
     """
 
     frames: np.ndarray
@@ -61,6 +63,7 @@ class Perception:
     positions: np.ndarray
     world_velocities: np.ndarray
     present: np.ndarray
+    visible: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,9 @@ class GiantTask:
         b, m = len(seen.poses), max(seen.positions.shape[1] - 1, 0)
         pts, nvel, valid = disc_neighbours(seen.positions, seen.world_velocities, self.radius,
                                            present=seen.present)
+        if seen.visible is not None and m:
+            n = seen.positions.shape[1]
+            valid = valid & seen.visible[:, np.arange(n)[:, None], other_indices(n)]
         graph = neighbour_graph(pts.reshape(b, m, 2), nvel.reshape(b, m, 2), seen.poses,
                                 self.obs_cfg, valid.reshape(b, m))
         return build_observation(self.obs_cfg, self.variant, seen.frames, seen.poses,
