@@ -471,16 +471,17 @@ def test_policy_that_ignores_neighbours_gets_no_trackers(monkeypatch):
 def test_finished_robots_trackers_stop(monkeypatch):
     """A robot that arrived or collided gets an empty neighbour list and its tracker is not
     stepped any more; the others' trackers still run."""
-    from giant_tracker.tracker import Tracker
+    from giant_tracker.batch import TrackerBatch
 
     steps = []
-    real = Tracker.step
+    real = TrackerBatch.step
 
     def count(self, *a, **k):
-        steps.append(id(self))
-        return real(self, *a, **k)
+        res = real(self, *a, **k)
+        steps.extend(res.rows.tolist())     # the robots whose trackers were stepped
+        return res
 
-    monkeypatch.setattr(Tracker, "step", count)
+    monkeypatch.setattr(TrackerBatch, "step", count)
     pol = Recorder()
     res = run_episode(pol, EpisodeSpec("doorway_eval", 5, 3, "tracker", max_time_s=30.0))
     finished = [k for k, (_, active) in enumerate(pol.seen) if not active.all()]

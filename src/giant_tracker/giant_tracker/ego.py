@@ -19,17 +19,24 @@ import math
 import numpy as np
 
 from giant_tracker.params import EgoParams, SensorModel
+from giant_tracker.vec import columns
 
 
-def wrap(a: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
+def wrap(a: float | np.ndarray) -> float | np.ndarray:
+    """Angle(s) wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-class EgoFilter:
-    """EKF over (x, y, heading) with the unicycle model driven by the measured twist."""
+class EgoBatch:
+    """The EKF of :class:`EgoFilter` for N robots at once, one row per robot.
 
-    def __init__(self, p: EgoParams, sensor: SensorModel) -> None:
+    The trackers of a whole fleet step together (:class:`giant_tracker.batch.TrackerBatch`):
+    each robot's filter is independent, so every robot follows exactly the single-robot
+    equations, but a step costs a fixed number of array operations instead of a dozen per
+    robot.
+    """
+
+    def __init__(self, p: EgoParams, sensor: SensorModel, n: int) -> None:
         self.p = p
         # Uniform noise of half-width a has standard deviation a / sqrt(3).
         self.sigma_pos = max(sensor.position_m / math.sqrt(3.0), 1e-3)
@@ -38,19 +45,132 @@ class EgoFilter:
         # The odometry pose's covariance and the twist's, fixed by the parameters.
         self._R = np.diag([self.sigma_pos ** 2, self.sigma_pos ** 2, self.sigma_heading ** 2])
         self._V = np.diag([self.sigma_vel ** 2, self.sigma_vel ** 2])
-        self.reset()
+        self.n = n
+        self.x = np.zeros((n, 3))
+        self.P = np.zeros((n, 3, 3))
+        self.t = np.full(n, math.nan)        # NaN: not started (the next update starts it)
+        self.velocity = np.zeros((n, 2))     # world-frame velocity of each robot (m/s)
+
+    def reset(self, rows: np.ndarray | slice = slice(None)) -> None:
+        """Forget the poses of ``rows``; their next update starts from the measurement."""
+        self.x[rows] = 0.0
+        self.P[rows] = 0.0
+        self.t[rows] = math.nan
+        self.velocity[rows] = 0.0
+
+    def started(self, rows: np.ndarray | slice = slice(None)) -> np.ndarray:
+        return ~np.isnan(self.t[rows])
+
+    def update(self, rows: np.ndarray, t: float, pose: np.ndarray, twist: np.ndarray,
+               has_twist: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Fuse the odometry of robots ``rows`` (R,) at time ``t``: poses (R, 3), twists
+        (R, 2) where ``has_twist`` (R,) (elsewhere ignored: the pose alone is trusted).
+
+        Returns (pose estimates (R, 3), their covariances (R, 3, 3), reset reason or "" per
+        robot).
+        """
+        n = len(rows)
+        z = np.array(pose, dtype=float).reshape(n, 3)
+        z[:, 2] = wrap(z[:, 2])
+        tw = np.where(has_twist[:, None], twist, 0.0)
+        why = [""] * n
+        dt = t - self.t[rows]
+        fresh = np.isnan(dt)
+        jumped = ~fresh & ((dt < 0.0) | (dt > self.p.max_gap_s))
+        for k in jumped.nonzero()[0].tolist():
+            why[k] = f"time jumped by {dt[k]:+.2f} s (max gap {self.p.max_gap_s} s)"
+        run = (~fresh & ~jumped).nonzero()[0]
+        start = fresh | jumped
+        keep_twist = has_twist.copy()
+        if len(run):
+            r = rows[run]
+            x, d, v, w = self.x[r], dt[run], tw[run, 0], tw[run, 1]
+            th = x[:, 2] + 0.5 * w * d
+            c, s = np.cos(th), np.sin(th)
+            xp = np.empty_like(x)
+            xp[:, 0] = x[:, 0] + v * d * c
+            xp[:, 1] = x[:, 1] + v * d * s
+            xp[:, 2] = x[:, 2] + w * d
+            k = len(run)
+            F = np.repeat(np.eye(3)[None], k, axis=0)
+            F[:, 0, 2], F[:, 1, 2] = -v * d * s, v * d * c
+            G = np.zeros((k, 3, 2))
+            G[:, 0, 0], G[:, 1, 0], G[:, 2, 1] = d * c, d * s, d
+            # No twist: fall back to trusting the pose.
+            with np.errstate(over="ignore", invalid="ignore"):  # an absurd twist: checked below
+                Q = np.where(has_twist[run, None, None], G @ self._V @ G.transpose(0, 2, 1),
+                             self._R * 4.0)
+                Pp = F @ self.P[r] @ F.transpose(0, 2, 1) + Q
+            finite = np.isfinite(Pp).all(axis=(1, 2)) & np.isfinite(xp).all(axis=1)
+            with np.errstate(invalid="ignore"):     # non-finite rows: restarted below
+                nu = z[run] - xp
+                nu[:, 2] = wrap(nu[:, 2])
+                step = np.hypot(nu[:, 0], nu[:, 1])
+            for j in (~finite).nonzero()[0].tolist():
+                why[run[j]] = (f"odometry twist (v {v[j]:.3g} m/s, w {w[j]:.3g} rad/s) over "
+                               f"{d[j]:.3g} s gives a non-finite prediction")
+                keep_twist[run[j]] = False
+            with np.errstate(invalid="ignore"):
+                leap = finite & ((step > self.p.jump_m) | (np.abs(nu[:, 2]) > self.p.jump_rad))
+            for j in leap.nonzero()[0].tolist():
+                why[run[j]] = (f"odometry jumped by {step[j]:.2f} m / {nu[j, 2]:+.2f} rad "
+                               f"(limits {self.p.jump_m} m, {self.p.jump_rad} rad)")
+            start[run] = ~finite | leap
+            ok = finite & ~leap
+            go, r_ok = run[ok], r[ok]
+            self.t[r_ok] = t
+            if not self.p.filter:
+                self.x[r_ok] = z[go]
+                self.P[r_ok] = self._R
+            elif len(go):
+                R, Ppo, nuo = self._R, Pp[ok], nu[ok]
+                K = Ppo @ np.linalg.inv(Ppo + R)
+                xn = xp[ok] + (K @ nuo[:, :, None])[:, :, 0]
+                xn[:, 2] = wrap(xn[:, 2])
+                self.x[r_ok] = xn
+                ikh = np.eye(3) - K
+                self.P[r_ok] = ikh @ Ppo @ ikh.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+        rs = rows[start]
+        self.x[rs] = z[start]
+        self.P[rs] = self._R
+        self.t[rs] = t
+        v = np.where(keep_twist, tw[:, 0], 0.0)
+        th = self.x[rows, 2]
+        self.velocity[rows] = columns(v * np.cos(th), v * np.sin(th))
+        return self.x[rows].copy(), self.P[rows].copy(), why
+
+
+class EgoFilter:
+    """EKF over (x, y, heading) with the unicycle model driven by the measured twist: one
+    robot's row of an :class:`EgoBatch` (its own, or that of a fleet's batch)."""
+
+    def __init__(self, p: EgoParams, sensor: SensorModel, batch: EgoBatch | None = None,
+                 row: int = 0) -> None:
+        self.batch = batch if batch is not None else EgoBatch(p, sensor, 1)
+        self.row = np.array([row])
+        self.p = p
 
     def reset(self) -> None:
         """Forget the pose; the next update starts from the measurement."""
-        self.x: np.ndarray | None = None
-        self.P = np.zeros((3, 3))
-        self.t: float | None = None
-        self.velocity = np.zeros(2)  # world-frame velocity of the robot (m/s)
+        self.batch.reset(self.row)
 
-    def _start(self, t: float, z: np.ndarray) -> None:
-        self.x = z.copy()
-        self.P = self._R.copy()
-        self.t = t
+    @property
+    def x(self) -> np.ndarray | None:
+        return self.batch.x[self.row[0]].copy() if self.batch.started(self.row)[0] else None
+
+    @property
+    def P(self) -> np.ndarray:  # noqa: N802 (the EKF covariance's usual name)
+        return self.batch.P[self.row[0]].copy()
+
+    @property
+    def t(self) -> float | None:
+        t = float(self.batch.t[self.row[0]])
+        return None if math.isnan(t) else t
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """World-frame velocity of the robot (m/s)."""
+        return self.batch.velocity[self.row[0]].copy()
 
     def update(self, t: float, pose: np.ndarray, twist: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, str]:
@@ -58,58 +178,7 @@ class EgoFilter:
 
         Returns (pose estimate (3,), its covariance (3, 3), reset reason or "").
         """
-        z = np.asarray(pose, dtype=float).copy()
-        z[2] = wrap(z[2])
-        if self.x is None or self.t is None:
-            self._start(t, z)
-            self._set_velocity(twist)
-            return self.x.copy(), self.P.copy(), ""
-        dt = t - self.t
-        if dt < 0.0 or dt > self.p.max_gap_s:
-            why = f"time jumped by {dt:+.2f} s (max gap {self.p.max_gap_s} s)"
-            self._start(t, z)
-            self._set_velocity(twist)
-            return self.x.copy(), self.P.copy(), why
-        v, w = (float(twist[0]), float(twist[1])) if twist is not None else (0.0, 0.0)
-        th = self.x[2] + 0.5 * w * dt
-        c, s = math.cos(th), math.sin(th)
-        xp = self.x + np.array([v * dt * c, v * dt * s, w * dt])
-        F = np.array([[1.0, 0.0, -v * dt * s], [0.0, 1.0, v * dt * c], [0.0, 0.0, 1.0]])
-        G = np.array([[dt * c, 0.0], [dt * s, 0.0], [0.0, dt]])
-        # No twist: fall back to trusting the pose.
-        Q = self._R * 4.0 if twist is None else G @ self._V @ G.T
-        with np.errstate(over="ignore", invalid="ignore"):   # an absurd twist: checked below
-            Pp = F @ self.P @ F.T + Q
-        if not (np.isfinite(Pp).all() and np.isfinite(xp).all()):
-            why = (f"odometry twist (v {v:.3g} m/s, w {w:.3g} rad/s) over {dt:.3g} s gives a "
-                   "non-finite prediction")
-            self._start(t, z)
-            self._set_velocity(None)
-            return self.x.copy(), self.P.copy(), why
-        nu = z - xp
-        nu[2] = wrap(nu[2])
-        if math.hypot(nu[0], nu[1]) > self.p.jump_m or abs(nu[2]) > self.p.jump_rad:
-            why = (f"odometry jumped by {math.hypot(nu[0], nu[1]):.2f} m / {nu[2]:+.2f} rad "
-                   f"(limits {self.p.jump_m} m, {self.p.jump_rad} rad)")
-            self._start(t, z)
-            self._set_velocity(twist)
-            return self.x.copy(), self.P.copy(), why
-        self.t = t
-        if not self.p.filter:
-            self.x = z
-            self.P = self._R.copy()
-        else:
-            R = self._R
-            S = Pp + R
-            K = Pp @ np.linalg.inv(S)
-            self.x = xp + K @ nu
-            self.x[2] = wrap(self.x[2])
-            ikh = np.eye(3) - K
-            self.P = ikh @ Pp @ ikh.T + K @ R @ K.T
-        self._set_velocity(twist)
-        return self.x.copy(), self.P.copy(), ""
-
-    def _set_velocity(self, twist: np.ndarray | None) -> None:
-        v = float(twist[0]) if twist is not None else 0.0
-        th = float(self.x[2]) if self.x is not None else 0.0
-        self.velocity = np.array([v * math.cos(th), v * math.sin(th)])
+        has = np.array([twist is not None])
+        tw = np.zeros((1, 2)) if twist is None else np.asarray(twist, dtype=float).reshape(1, 2)
+        x, P, why = self.batch.update(self.row, t, np.asarray(pose, dtype=float)[None], tw, has)
+        return x[0], P[0], why[0]

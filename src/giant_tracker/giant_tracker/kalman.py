@@ -100,12 +100,12 @@ def inv2(S: np.ndarray) -> np.ndarray:
 
 
 def mahalanobis2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Squared Mahalanobis distances (T, M) of measurements z (M, 2) with covariances
-    R (M, 2, 2) from the predicted positions of T tracks."""
-    nu = z[None, :, :] - x[:, None, :2]
-    S = P[:, None, :2, :2] + R[None, :, :, :]
-    Si = inv2(S)
-    return np.einsum("tmi,tmij,tmj->tm", nu, Si, nu)
+    """Squared Mahalanobis distances (K,) of measurements z (K, 2) with covariances
+    R (K, 2, 2) from the predicted positions of tracks x (K, 5), P (K, 5, 5), pair by pair
+    (the pairs of all tracks and clusters of several robots, each robot's among its own)."""
+    nu = z - x[:, :2]
+    Si = inv2(P[:, :2, :2] + R)
+    return np.einsum("ki,kij,kj->k", nu, Si, nu)
 
 
 def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,

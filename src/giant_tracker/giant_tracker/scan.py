@@ -26,7 +26,11 @@ class ScanError(ValueError):
 @dataclass(frozen=True)
 class Scan:
     """One validated scan: beam i points at ``angle_min + i * angle_increment`` (robot frame,
-    counter-clockwise) and reads ``ranges[i]`` metres."""
+    counter-clockwise) and reads ``ranges[i]`` metres.
+
+    ``ranges`` may also be (R, beams): the scans of R robots' LiDARs of one geometry (a
+    fleet's trackers stepped together, :mod:`.batch`), row k being robot k's scan.
+    """
 
     ranges: np.ndarray
     angle_min: float
@@ -37,12 +41,12 @@ class Scan:
     @property
     def angles(self) -> np.ndarray:
         """Beam angles relative to the robot heading, (beams,)."""
-        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+        return self.angle_min + self.angle_increment * np.arange(self.ranges.shape[-1])
 
     @property
     def full_circle(self) -> bool:
         """True when the last beam is adjacent to the first (a 360-degree scanner)."""
-        return len(self.ranges) * self.angle_increment >= TWO_PI - 1.5 * self.angle_increment
+        return self.ranges.shape[-1] * self.angle_increment >= TWO_PI - 1.5 * self.angle_increment
 
 
 def make_scan(ranges: np.ndarray | list[float], angle_min: float, angle_increment: float,
@@ -86,10 +90,13 @@ def make_scan(ranges: np.ndarray | list[float], angle_min: float, angle_incremen
 
 @dataclass(frozen=True)
 class ScanPoints:
-    """The valid returns of one scan, in beam order.
+    """The valid returns of one scan, in beam order, or of several robots' scans one after
+    the other.
 
     xy: (M, 2) world coordinates; beam: (M,) beam indices; rng: (M,) ranges; dir: (M, 2)
-    unit beam directions in the world frame; origin: (2,) sensor position in the world.
+    unit beam directions in the world frame; origin: (2,) sensor position in the world, or
+    (M, 2) each point's sensor position; robot: None (one scan) or (M,) the row of each
+    point's scan, non-decreasing (robot k's returns form one contiguous block).
     """
 
     xy: np.ndarray
@@ -97,9 +104,21 @@ class ScanPoints:
     rng: np.ndarray
     dir: np.ndarray
     origin: np.ndarray
+    robot: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.rng)
+
+    def take(self, idx: np.ndarray) -> ScanPoints:
+        """The points ``idx`` (an index or mask array), in that order."""
+        origin = self.origin if self.origin.ndim == 1 else self.origin[idx]
+        robot = None if self.robot is None else self.robot[idx]
+        return ScanPoints(self.xy[idx], self.beam[idx], self.rng[idx], self.dir[idx], origin,
+                          robot)
+
+    def robots(self) -> np.ndarray:
+        """(M,) each point's scan row (zeros for a single scan)."""
+        return np.zeros(len(self), dtype=np.int64) if self.robot is None else self.robot
 
 
 def valid_returns(scan: Scan, max_range_m: float = 0.0, no_return_margin_m: float = 0.0
@@ -119,11 +138,22 @@ def valid_returns(scan: Scan, max_range_m: float = 0.0, no_return_margin_m: floa
 
 def scan_to_world(scan: Scan, pose: np.ndarray, max_range_m: float = 0.0,
                   no_return_margin_m: float = 0.0) -> ScanPoints:
-    """The valid returns of ``scan`` taken at ``pose`` (x, y, heading) as world points."""
+    """The valid returns of ``scan`` taken at ``pose`` (x, y, heading) as world points.
+
+    With (R, beams) ranges and (R, 3) poses, the returns of all R scans, robot by robot,
+    each point carrying its robot's row and sensor position.
+    """
     keep = valid_returns(scan, max_range_m, no_return_margin_m)
-    beam = keep.nonzero()[0]
-    rng = scan.ranges[beam]
-    ang = pose[2] + scan.angle_min + scan.angle_increment * beam
+    if keep.ndim == 1:
+        beam = keep.nonzero()[0]
+        rng = scan.ranges[beam]
+        ang = pose[2] + scan.angle_min + scan.angle_increment * beam
+        origin, robot = np.asarray(pose[:2], dtype=float), None
+    else:
+        robot, beam = keep.nonzero()
+        rng = scan.ranges[robot, beam]
+        pose = np.asarray(pose, dtype=float)
+        ang = pose[robot, 2] + scan.angle_min + scan.angle_increment * beam
+        origin = pose[robot, :2]
     d = columns(np.cos(ang), np.sin(ang))
-    origin = np.asarray(pose[:2], dtype=float)
-    return ScanPoints(origin + rng[:, None] * d, beam, rng, d, origin)
+    return ScanPoints(origin + rng[:, None] * d, beam, rng, d, origin, robot)

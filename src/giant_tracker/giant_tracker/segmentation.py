@@ -24,11 +24,12 @@ from giant_tracker.vec import clip, columns, diff1, norm
 
 def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
             gap_range_frac: float) -> tuple[ScanPoints, np.ndarray, np.ndarray]:
-    """Cluster the returns of one scan.
+    """Cluster the returns of one scan, or of several robots' scans (``pts.robot``): a
+    cluster never spans two robots' returns.
 
     Returns the points re-ordered so that every cluster is a contiguous run (only a cluster
-    wrapping around a full circle needs moving), the start index of each run and, for each
-    re-ordered point, its index in ``pts``.
+    wrapping around a full circle needs moving, within its robot's block), the start index
+    of each run and, for each re-ordered point, its index in ``pts``.
     """
     m = len(pts)
     order = np.arange(m)
@@ -38,16 +39,34 @@ def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
     limit = gap_m + gap_range_frac * np.minimum(pts.rng[:-1], pts.rng[1:])
     # A beam without a return between two returns means the beam passed between them.
     brk = (step > limit) | (diff1(pts.beam) > 1)
-    starts = np.concatenate([[0], brk.nonzero()[0] + 1])
-    if full_circle and len(starts) > 1 and pts.beam[0] == 0 and pts.beam[-1] == n_beams - 1:
-        wrap = np.linalg.norm(pts.xy[-1] - pts.xy[0])
-        if wrap <= gap_m + gap_range_frac * min(pts.rng[-1], pts.rng[0]):
-            shift = m - starts[-1]
-            pts = ScanPoints(np.roll(pts.xy, shift, axis=0), np.roll(pts.beam, shift),
-                             np.roll(pts.rng, shift), np.roll(pts.dir, shift, axis=0), pts.origin)
-            starts = np.concatenate([[0], starts[1:-1] + shift])
-            order = np.roll(order, shift)
-    return pts, starts.astype(np.int64), order
+    rob = pts.robots()
+    if pts.robot is not None:
+        brk |= diff1(rob) != 0
+    starts = np.concatenate([[0], brk.nonzero()[0] + 1]).astype(np.int64)
+    if not full_circle or len(starts) < 2:
+        return pts, starts, order
+    # Per robot block [first, end): its first and last runs merge across beam 0.
+    first = np.ones(len(starts), dtype=bool)
+    first[1:] = rob[starts[1:]] != rob[starts[:-1]]
+    block = np.cumsum(first) - 1
+    a = starts[first]
+    end = np.append(a[1:], m)
+    last_start = starts[np.append(first[1:], True)]
+    lo, hi = a, end - 1
+    wrap = norm(pts.xy[hi] - pts.xy[lo], axis=1)
+    merge = ((last_start > a) & (pts.beam[lo] == 0) & (pts.beam[hi] == n_beams - 1)
+             & (wrap <= gap_m + gap_range_frac * np.minimum(pts.rng[hi], pts.rng[lo])))
+    if not merge.any():
+        return pts, starts, order
+    shift = np.where(merge, end - last_start, 0)
+    length = end - a
+    a_p, s_p, n_p = (np.repeat(v, length) for v in (a, shift, length))
+    order = a_p + (order - a_p - s_p) % n_p
+    pts = pts.take(order)
+    last = np.append(first[1:], True) & ~first
+    moved = merge[block]
+    starts = (starts + np.where(moved & ~first, shift[block], 0))[~(moved & last)]
+    return pts, starts, order
 
 
 @dataclass
@@ -103,7 +122,8 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
     offset from the centre line), free of the ~0.8 r bias a centroid has towards the sensor,
     a bias that turns with the bearing and would read as false velocity.
 
-    ``ranges`` (the whole scan, for the neighbouring beams), ``increment`` (beam spacing),
+    ``ranges`` (the whole scan, for the neighbouring beams; (R, beams) for several robots'
+    scans, ``pts.robot`` saying whose), ``increment`` (beam spacing),
     ``full_circle``, ``no_return`` (ranges at or beyond it are "no return") and
     ``sigma_frac`` (range noise) describe the scan. With r = 0, and for clusters wider than
     3 r, the centroid is used (no shape prior).
@@ -114,6 +134,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2, z1,
                         np.zeros(0, dtype=bool), z1)
     count = diff1(np.append(starts, m))
+    origin = pts.origin if pts.origin.ndim == 1 else pts.origin[starts]  # each cluster's sensor
     centroid = np.add.reduceat(pts.xy, starts, axis=0) / count[:, None]
     lo_xy = np.minimum.reduceat(pts.xy, starts, axis=0)
     hi_xy = np.maximum.reduceat(pts.xy, starts, axis=0)
@@ -126,7 +147,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
 
     def centroid_bearing_std() -> np.ndarray:
         """A centroid's bearing uncertainty: the beam spacing or the cluster's angular size."""
-        cdist = np.maximum(norm(centroid - pts.origin, axis=1), 1e-9)
+        cdist = np.maximum(norm(centroid - origin, axis=1), 1e-9)
         return np.maximum(increment, extent / cdist) / math.sqrt(12.0)
 
     centre = centroid
@@ -143,14 +164,16 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         alpha = np.arcsin(clip(r / dc0, 0.0, 1.0))
         lo, hi = span - alpha, alpha.copy()  # every hit beam lies within the silhouette
         if ranges is not None and len(ranges):
-            n = len(ranges)
+            n = ranges.shape[-1]
+            # Several robots' scans: each cluster looks at its own robot's row.
+            rob_c = None if ranges.ndim == 1 else pts.robots()[starts]
             b_first = pts.beam[starts]
             b_last = pts.beam[starts + count - 1]
             margin = 0.05 + 2.0 * sigma_frac * dc0
             with np.errstate(invalid="ignore"):
                 for nb, exists, side in ((b_first - 1, full_circle | (b_first > 0), -1),
                                          (b_last + 1, full_circle | (b_last < n - 1), 1)):
-                    rn = ranges[nb % n]
+                    rn = ranges[nb % n] if rob_c is None else ranges[rob_c, nb % n]
                     went_past = exists & ((rn >= no_return) | (rn > dc0 + margin))
                     if side < 0:
                         lo = np.where(went_past, np.maximum(lo, alpha - increment), lo)
@@ -164,7 +187,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         lateral = pts.rng * np.sin(ang)
         depth = pts.rng * np.cos(ang) + np.sqrt(np.maximum(r * r - lateral * lateral, 0.0))
         dc = np.add.reduceat(depth, starts) / count
-        disc = pts.origin + dc[:, None] * columns(np.cos(phi), np.sin(phi))
+        disc = origin + dc[:, None] * columns(np.cos(phi), np.sin(phi))
         # Wider clusters are not one disc (two robots side by side, a box): keep the centroid.
         is_disc = extent <= 3.0 * r
         bearing_std = np.maximum(width, 0.1 * increment) / math.sqrt(12.0)
@@ -176,7 +199,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         resid = norm(pts.xy - disc[label], axis=1) - r
         sig2 = (sigma_frac * pts.rng) ** 2 + 0.03 ** 2
         misfit = np.add.reduceat(resid * resid / sig2, starts) / count
-    crel = centre - pts.origin
+    crel = centre - origin
     crng = norm(crel, axis=1)
     bearing = crel / np.maximum(crng, 1e-9)[:, None]
     return Clusters(starts, count, centroid, centre, closest, extent, crng, bearing, bearing_std,
@@ -184,7 +207,8 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
 
 
 def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, radius: float,
-                    reach: float, min_width: float) -> np.ndarray:
+                    reach: float, min_width: float, robot: np.ndarray | None = None,
+                    centre_robot: np.ndarray | None = None) -> np.ndarray:
     """Split clusters that cover several tracked objects (robots passing close together).
 
     Neighbouring robots a beam cannot separate form one run of returns; measured as one,
@@ -193,7 +217,9 @@ def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, rad
     of their returns is given to the track whose predicted disc surface (``centres``,
     ``radius``) is nearest, if within ``reach``; the run is cut where that owner changes.
     Isolated single-return changes are smoothed away so that one noisy return does not cut
-    a robot. Returns the new start indices.
+    a robot. With several robots' scans, ``robot`` (M,) and ``centre_robot`` (K,) say whose
+    return and whose track each is: a return is only ever given to its own robot's tracks.
+    Returns the new start indices.
     """
     m = len(xy)
     if len(centres) < 2 or m < 2:
@@ -202,15 +228,53 @@ def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, rad
     wide = norm(xy[ends] - xy[starts], axis=1) > min_width
     if not wide.any():
         return starts
-    d = np.abs(norm(xy[:, None, :] - centres[None], axis=2) - radius)
-    owner = np.where(d.min(axis=1) < reach, np.argmin(d, axis=1), -1)
+    in_wide = np.repeat(wide, diff1(np.append(starts, m)))
+    owner = _nearest_surface(xy, in_wide, centres, radius, reach, robot, centre_robot)
     if m >= 3:  # a lone return between two of one owner belongs to that owner
         lone = (owner[1:-1] != owner[:-2]) & (owner[:-2] == owner[2:])
+        if robot is not None:
+            lone &= (robot[1:-1] == robot[:-2]) & (robot[1:-1] == robot[2:])
         owner[1:-1][lone] = owner[:-2][lone]
     # Pairs of consecutive returns inside one wide run.
-    same = np.repeat(wide, diff1(np.append(starts, m)))[:-1]
+    same = in_wide[:-1].copy()
     same[starts[1:] - 1] = False
     cut = same & (owner[:-1] != owner[1:]) & (owner[:-1] >= 0) & (owner[1:] >= 0)
     if not cut.any():
         return starts
     return np.union1d(starts, cut.nonzero()[0] + 1).astype(np.int64)
+
+
+def _nearest_surface(xy: np.ndarray, in_wide: np.ndarray, centres: np.ndarray, radius: float,
+                     reach: float, robot: np.ndarray | None, centre_robot: np.ndarray | None
+                     ) -> np.ndarray:
+    """Per return: the index of the centre (of its own robot) whose disc surface is nearest,
+    if within ``reach``, else -1 -- computed only where it can matter, for the returns of
+    wide runs and their two neighbours (the smoothing looks one return either side); -1
+    elsewhere. Only a robot's own pairs are formed: with a whole fleet's returns and
+    tracks, all pairs would be quadratic in the fleet size."""
+    m = len(xy)
+    need = in_wide.copy()
+    need[1:] |= in_wide[:-1]
+    need[:-1] |= in_wide[1:]
+    idx = need.nonzero()[0]
+    if robot is None or centre_robot is None:
+        robot, centre_robot = np.zeros(m, dtype=np.int64), np.zeros(len(centres), dtype=np.int64)
+    n_rob = int(max(robot.max(), centre_robot.max())) + 1
+    lo = np.searchsorted(centre_robot, np.arange(n_rob))
+    cnt = np.searchsorted(centre_robot, np.arange(n_rob), side="right") - lo
+    rp = robot[idx]
+    idx, rp = idx[cnt[rp] > 0], rp[cnt[rp] > 0]
+    owner = np.full(m, -1, dtype=np.int64)
+    if len(idx) == 0:
+        return owner
+    k = cnt[rp]
+    first = np.cumsum(k) - k
+    pos = np.arange(int(k.sum()))
+    pi = np.repeat(idx, k)
+    cj = np.repeat(lo[rp], k) + pos - np.repeat(first, k)
+    d = np.abs(norm(xy[pi] - centres[cj], axis=1) - radius)
+    best = np.minimum.reduceat(d, first)
+    # The first centre at the minimum, as argmin over the robot's centres in order.
+    arg = cj[np.minimum.reduceat(np.where(d == np.repeat(best, k), pos, len(pos)), first)]
+    owner[idx] = np.where(best < reach, arg, -1)
+    return owner

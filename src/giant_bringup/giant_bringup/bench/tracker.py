@@ -18,7 +18,9 @@ Scoring, per observing robot and scan (CLEAR-MOT, Bernardin and Stiefelhagen 200
 - velocity RMSE: matched tracks older than 1 s, track vs true world velocity;
 - static false positives: published tracks further than 0.6 m from every robot (visible or
   not), i.e. tracks made of walls, obstacles or noise, per scan;
-- time: tracker step (scan validation included) per scan, median and p95 in ms.
+- time: tracker step (scan validation included) per scan, median and p95 in ms; and
+  ``batch_ms``: one step of all the robots' trackers as one ``TrackerBatch`` (what the
+  evaluation harness runs; the same tracks), per robot and scan, median in ms.
 
 The default run (300 steps = 30 s per scenario, two seeds) is
 what ``giant_bench`` prints; ``python -m giant_bringup.bench.tracker --long`` runs the
@@ -41,8 +43,9 @@ from giant_sim.occupancy import occupancy_grid
 from giant_sim.scenarios import load_scenario
 from giant_sim.world import World
 from giant_tracker.background import MapBackground
+from giant_tracker.batch import TrackerBatch
 from giant_tracker.params import TrackerParams, load_params
-from giant_tracker.scan import make_scan
+from giant_tracker.scan import Scan, make_scan
 from giant_tracker.tracker import Tracker
 from scipy.optimize import linear_sum_assignment
 
@@ -72,12 +75,14 @@ class Score:
     static_fp: int = 0
     scans: int = 0
     times_ms: list[float] = field(default_factory=list)
+    batch_ms: list[float] = field(default_factory=list)   # per robot, one entry per step
 
     def merge(self, o: Score) -> None:
         for name in ("gt", "matches", "misses", "false_pos", "id_switches", "dist_sum",
                      "vel_sq_sum", "vel_n", "static_fp", "scans"):
             setattr(self, name, getattr(self, name) + getattr(o, name))
         self.times_ms.extend(o.times_ms)
+        self.batch_ms.extend(o.batch_ms)
 
     def summary(self) -> dict:
         t = np.asarray(self.times_ms) if self.times_ms else np.zeros(1)
@@ -90,6 +95,7 @@ class Score:
             "static_fp_per_scan": round(self.static_fp / max(self.scans, 1), 5),
             "median_ms": round(float(np.median(t)), 3),
             "p95_ms": round(float(np.percentile(t, 95)), 3),
+            "batch_ms": round(float(np.median(self.batch_ms)) if self.batch_ms else 0.0, 3),
         }
 
     def details(self) -> dict:
@@ -174,18 +180,26 @@ def evaluate(name: str, agents: int, seed: int, steps: int,
     angles = beam_angles(spec)
     params = params or load_params()
     trackers = [Tracker(params) for _ in range(w.n)]
+    batch = TrackerBatch(w.n, params) if use_map else None   # needs the map
     if use_map:
         gm = occupancy_grid(sc.geometry, resolution=0.05, margin=MAP_MARGIN_M)
         shared = MapBackground(gm.data, gm.resolution, gm.origin,
                                params.background.occupied_threshold)
         for tr in trackers:
             tr.set_map(shared)
+        batch.set_map(shared)
     observers = [Observer() for _ in range(w.n)]
     score = Score()
     for _ in range(steps):
         obs = w.observe()
         truth = w.scan()
         gt_vel = w.world_velocities
+        if batch is not None:
+            t0 = time.perf_counter()
+            batch.step(obs.time, Scan(np.asarray(obs.scans, dtype=float), float(a0), float(inc),
+                                      float(spec.range_min), float(spec.range_max)),
+                       obs.poses, obs.velocities)
+            score.batch_ms.append(1e3 * (time.perf_counter() - t0) / w.n)
         for i in range(w.n):
             t0 = time.perf_counter()
             scan = make_scan(obs.scans[i], a0, inc, spec.range_min, spec.range_max)

@@ -192,7 +192,9 @@ def map_background(grid: GridMap, threshold: int):
 
 
 class TrackerNeighbours:
-    """One ``giant_tracker.Tracker`` per robot, fed the robot's noisy scan and odometry.
+    """The robots' ``giant_tracker`` trackers, fed each robot's noisy scan and odometry, all
+    stepped together by one ``giant_tracker.batch.TrackerBatch`` (each robot's tracks are
+    what its own ``Tracker`` would give; one batched step costs a fraction of N).
 
     Only ACTIVE robots' trackers run: a robot that arrived or collided is frozen for the rest
     of the episode and gets no command, so what its tracker would say is never used (such a
@@ -201,16 +203,14 @@ class TrackerNeighbours:
 
     def __init__(self, sc: Scenario, world: World, grid: GridMap | None = None) -> None:
         from giant_common.lidar_beams import beam_layout
+        from giant_tracker.batch import TrackerBatch
         from giant_tracker.params import load_params
         from giant_tracker.scan import Scan, make_scan
-        from giant_tracker.tracker import Tracker
 
         params = load_params()
         gm = grid if grid is not None else scenario_grid(sc)
-        background = map_background(gm, params.background.occupied_threshold)
-        self.trackers = [Tracker(params) for _ in range(sc.n)]
-        for t in self.trackers:
-            t.set_map(background)
+        self.trackers = TrackerBatch(sc.n, params)
+        self.trackers.set_map(map_background(gm, params.background.occupied_threshold))
         spec = world.lidar_specs[0]
         a0, inc, _ = beam_layout(spec)
         self.geometry = (float(a0), float(inc), float(spec.range_min), float(spec.range_max))
@@ -221,13 +221,14 @@ class TrackerNeighbours:
                  velocities: np.ndarray, active: np.ndarray | None = None) -> list[np.ndarray]:
         rmax = self.geometry[3]
         ranges = np.where(scans >= rmax, np.inf, scans)  # REP 117, as sim_node
-        out = []
-        for i, tr in enumerate(self.trackers):
-            if active is not None and not active[i]:
-                out.append(_NO_NEIGHBOURS)
-                continue
-            res = tr.step(t, self.scan_type(ranges[i], *self.geometry), poses[i], velocities[i])
-            out.append(np.array([[*k.point, *k.velocity] for k in res.tracks]).reshape(-1, 4))
+        res = self.trackers.step(t, self.scan_type(ranges, *self.geometry), poses, velocities,
+                                 active)
+        if res.errors:
+            k, why = next(iter(res.errors.items()))
+            raise ValueError(f"robot {k}: {why}")
+        out = [_NO_NEIGHBOURS] * len(ranges)
+        for i in res.rows.tolist():
+            out[i] = res.neighbours(i)
         return out
 
 
