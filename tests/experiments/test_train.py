@@ -521,3 +521,58 @@ def test_lidar_neighbours_are_the_robots_the_beams_hit(tmp_path):
             counts[mode].append(want)
     lidar, full = np.array(counts["lidar"]), np.array(counts["range"])
     assert lidar.sum() < full.sum()           # walls and other robots hide some
+
+
+def test_static_reward_term():
+    """r_static (ours, off in the paper's reward): like r_social, for the nearest wall."""
+    z = np.zeros(1, bool)
+    p, t = np.array([[0.0, 0.0]]), np.array([[2.0, 0.0]])
+    far = np.array([np.inf])
+    cfg = RewardConfig(static=-0.25, static_margin=0.15)
+    assert reward(cfg, z, z, p, p, t, far, np.array([0.05]))[0] == pytest.approx(-0.25 * 2 / 3)
+    assert reward(cfg, z, z, p, p, t, far, np.array([0.2]))[0] == 0.0
+    assert reward(R, z, z, p, p, t, far, np.array([0.05]))[0] == 0.0     # the paper's: none
+    # terminal rewards replace it, as they replace r_social
+    assert reward(cfg, np.ones(1, bool), z, p, p, t, far, np.array([0.0]))[0] == R.goal
+
+
+def test_static_clearance_is_the_geometry_clearance(tmp_path):
+    """BatchWorld.static_clearance = giant_common.geometry.clearance - radius, per world."""
+    from giant_common.geometry import clearance
+    from giant_sim.batch import BatchWorld
+    from giant_sim.scenarios import load_scenario
+
+    scs = [load_scenario(n, agents=6, seed=2) for n in ("doorway", "random", "room")]
+    b = BatchWorld(scs)
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        b.step(np.stack([rng.uniform(0, 1, (3, 6)), rng.uniform(-1, 1, (3, 6))], axis=-1))
+    gap = b.static_clearance()
+    for k, sc in enumerate(scs):
+        want = clearance(b.poses[k, :sc.n, :2], sc.geometry) - b.radius[k, :sc.n]
+        np.testing.assert_allclose(gap[k, :sc.n], want, atol=1e-9)
+    assert np.isfinite(gap[:, :6]).all() and gap.min() < 1.0
+
+
+def test_static_reward_reaches_the_robots_near_walls(tmp_path):
+    """With reward.static set, a robot closer than the margin to a wall gets the term (the
+    environment passes each robot's clearance); without it, the reward is the paper's."""
+    from giant_experiments.training.env import VecNavEnv
+
+    totals = {}
+    for w in (0.0, -5.0):
+        cfg = tiny_config(tmp_path)
+        cfg.env.noise = False
+        cfg.env.scenarios, cfg.env.robots = ["doorway"], {"doorway": [4, 4]}
+        cfg.reward.static, cfg.reward.static_margin = w, 0.5
+        env = VecNavEnv(cfg, seed=8)
+        near, total = 0, 0.0
+        for _ in range(60):
+            gap = env.world.static_clearance().reshape(-1)
+            alive = env.alive.copy()
+            st = env.step(env.expert_actions())
+            total += float(st.reward.sum())
+            near += int((alive & (gap < 0.5)).sum())
+        totals[w] = total
+        assert near > 0
+    assert totals[-5.0] < totals[0.0]

@@ -64,6 +64,8 @@ def test_drl_nav_recipe_is_the_one_its_model_was_trained_with():
     # fields added since: the recipe keeps what the code did before them
     assert recipe["ppo"].pop("anneal_lr") is False and "anneal_lr" not in trained["ppo"]
     assert recipe["env"].pop("neighbours") == "range" and "neighbours" not in trained["env"]
+    assert recipe["reward"].pop("static") == 0.0 and "static" not in trained["reward"]
+    recipe["reward"].pop("static_margin")
     trained["env"]["scenarios"] = list(trained["env"]["scenarios"])
     recipe["env"]["scenarios"] = list(recipe["env"]["scenarios"])
     assert recipe == trained

@@ -141,6 +141,31 @@ class BatchWorld:
         hit[wi, ri] = h
         return hit
 
+    def static_clearance(self) -> np.ndarray:
+        """(W, N) each robot's surface distance to the nearest wall segment or round
+        obstacle of its world (inf where there is none; padded slots inf)."""
+        gap = np.full((self.W, self.N), np.inf)
+        wi, ri = np.nonzero(self.exists)
+        if len(wi) == 0:
+            return gap
+        q = self.poses[wi, ri, :2]                       # (A, 2)
+        d = np.full(len(wi), np.inf)
+        if self.obstacles.shape[1]:
+            ob = self.obstacles[wi]
+            do = np.hypot(*(q[:, None, :] - ob[..., :2]).transpose(2, 0, 1)) - ob[..., 2]
+            d = np.minimum(d, np.where(self.obs_mask[wi], do, np.inf).min(axis=1))
+        if self.segments.shape[1]:
+            seg = self.segments[wi]
+            a = seg[..., :2]
+            e = seg[..., 2:] - a
+            ap = q[:, None, :] - a
+            ee = np.sum(e * e, axis=-1)
+            t = np.clip(np.sum(ap * e, axis=-1) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+            ds = np.hypot(*(ap - t[..., None] * e).transpose(2, 0, 1))
+            d = np.minimum(d, np.where(self.seg_mask[wi], ds, np.inf).min(axis=1))
+        gap[wi, ri] = d - self.radius[wi, ri]
+        return gap
+
     def step(self, cmds: np.ndarray) -> None:
         """Advance every world by one control period with commands (W, N, 2)."""
         c = np.nan_to_num(np.asarray(cmds, dtype=float).reshape(self.W, self.N, 2),

@@ -72,6 +72,10 @@ class RewardConfig(Checked):
     social: float = param(-0.25, check=FINITE)
     personal_space: float = param(0.3, check=POSITIVE, note="m")
     progress: float = param(2.5, check=FINITE)
+    static: float = param(0.0, check=FINITE,
+                          note="ours (0 = the paper's reward): x (SM - d_static) / SM when the "
+                               "nearest wall or obstacle is closer than SM, like r_s for robots")
+    static_margin: float = param(0.15, check=POSITIVE, note="SM, m (surface distance)")
 
 
 @dataclass

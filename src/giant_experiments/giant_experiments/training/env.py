@@ -309,8 +309,9 @@ class VecNavEnv:
         bw.step(cmds)
         arrived = was & (bw.status == ARRIVED)
         collided = was & (bw.status == COLLIDED)
+        gap = bw.static_clearance() if self.cfg.reward.static else None   # GIANT's r_static
         r = self.task.reward(Transition(arrived, collided, prev, bw.poses[..., :2], target, cmds,
-                                        bw.exists))
+                                        bw.exists, gap))
         r = np.where(was, r, 0.0).astype(np.float32)
         self.returns += r
         timeout = bw.steps >= self.max_steps

@@ -1,6 +1,7 @@
 """The paper's reward (eq. 4-6), vectorised over robots.
 
-r = r_goal on arrival, r_collision on contact, otherwise r_social + r_progress, with
+r = r_goal on arrival, r_collision on contact, otherwise r_social + r_progress (+ ours,
+off by default: r_static, the same shape as r_social for the nearest wall), with
 r_social = r_s (PS - d_min) / PS when the nearest other robot's surface is closer than PS,
 and r_progress = r_p (|p_{t-1} - g_t| - |p_t - g_t|): progress toward the running target
 g_t that the robot was shown when it chose its action (the same point for both distances,
@@ -34,13 +35,21 @@ def social_distance(positions: np.ndarray, present: np.ndarray, radius: float) -
 
 def reward(cfg: RewardConfig, arrived: np.ndarray, collided: np.ndarray,
            prev_pos: np.ndarray, pos: np.ndarray, target: np.ndarray,
-           d_min: np.ndarray) -> np.ndarray:
-    """Per-robot reward for one step (arrays broadcast over robots)."""
+           d_min: np.ndarray, d_static: np.ndarray | None = None) -> np.ndarray:
+    """Per-robot reward for one step (arrays broadcast over robots). ``d_static``: surface
+    distance to the nearest wall or obstacle, for the optional ``static`` term (ours: the
+    collision penalty alone is a rare event near walls, this is its dense neighbour)."""
     progress = _progress(cfg.progress, prev_pos, pos, target)
-    ps = cfg.personal_space
-    social = np.where(d_min < ps, cfg.social * (ps - np.maximum(d_min, 0.0)) / ps, 0.0)
-    r = np.where(collided, cfg.collision, np.where(arrived, cfg.goal, social + progress))
+    shaped = _near(cfg.social, cfg.personal_space, d_min) + progress
+    if cfg.static and d_static is not None:
+        shaped = shaped + _near(cfg.static, cfg.static_margin, d_static)
+    r = np.where(collided, cfg.collision, np.where(arrived, cfg.goal, shaped))
     return r.astype(np.float32)
+
+
+def _near(weight: float, margin: float, d: np.ndarray) -> np.ndarray:
+    """weight x (margin - d) / margin inside ``margin``, else 0."""
+    return np.where(d < margin, weight * (margin - np.maximum(d, 0.0)) / margin, 0.0)
 
 
 def _progress(weight: float, prev_pos: np.ndarray, pos: np.ndarray,

@@ -81,6 +81,7 @@ class Transition:
     targets: np.ndarray
     commands: np.ndarray
     present: np.ndarray
+    static_gap: np.ndarray | None = None   # surface distance to the nearest static body
 
 
 @runtime_checkable
@@ -146,7 +147,7 @@ class GiantTask:
     def reward(self, step: Transition) -> np.ndarray:
         d_min = social_distance(step.positions, step.present, self.radius)
         return reward(self.rewards, step.arrived, step.collided, step.prev_positions,
-                      step.positions, step.targets, d_min)
+                      step.positions, step.targets, d_min, step.static_gap)
 
     def build_model(self) -> ActorCriticPair:
         from giant_experiments.network import ActorCritic, NetConfig
