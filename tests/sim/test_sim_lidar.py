@@ -77,16 +77,21 @@ def brute_force(o, discs, segs, spec):
     return np.array(out)
 
 
-@pytest.mark.parametrize("spec", [SPEC, LidarParams(512, 180.0, 4.0), LidarParams(37, 270.0, 2.0)])
-def test_random_worlds_match_brute_force(spec):
-    rng = np.random.default_rng(1)
-    checked = 0
-    for _ in range(25):
+def random_worlds(seed: int, tries: int = 25):
+    """(origin, discs, segments) of random worlds whose origin is outside every disc."""
+    rng = np.random.default_rng(seed)
+    for _ in range(tries):
         discs = np.column_stack([rng.uniform(-3, 3, (8, 2)), rng.uniform(0.1, 0.6, 8)])
         segs = rng.uniform(-4, 4, (5, 4))
         o = np.array([0.0, 0.0, rng.uniform(-3, 3)])
-        if np.any(np.hypot(discs[:, 0], discs[:, 1]) <= discs[:, 2]):
-            continue
+        if not np.any(np.hypot(discs[:, 0], discs[:, 1]) <= discs[:, 2]):
+            yield o, discs, segs
+
+
+@pytest.mark.parametrize("spec", [SPEC, LidarParams(512, 180.0, 4.0), LidarParams(37, 270.0, 2.0)])
+def test_random_worlds_match_brute_force(spec):
+    checked = 0
+    for o, discs, segs in random_worlds(1):
         r = scan(o[None, None], spec, discs=discs[None], segments=segs[None])[0, 0]
         np.testing.assert_allclose(r, brute_force(o, discs, segs, spec), atol=1e-6)
         checked += 1
@@ -152,14 +157,8 @@ def brute_force_hits(o, discs, segs, spec):
 def test_disc_hits_match_brute_force():
     """Which bodies the beams return from (what a LiDAR tracker can see), against a per-beam
     ray cast: occluded discs and discs behind walls get no beams."""
-    rng = np.random.default_rng(2)
     checked = 0
-    for _ in range(25):
-        discs = np.column_stack([rng.uniform(-3, 3, (8, 2)), rng.uniform(0.1, 0.6, 8)])
-        segs = rng.uniform(-4, 4, (5, 4))
-        o = np.array([0.0, 0.0, rng.uniform(-3, 3)])
-        if np.any(np.hypot(discs[:, 0], discs[:, 1]) <= discs[:, 2]):
-            continue
+    for o, discs, segs in random_worlds(2):
         r, hits = scan(o[None, None], SPEC, discs=discs[None], segments=segs[None],
                        disc_hits=True)
         np.testing.assert_array_equal(hits[0, 0], brute_force_hits(o, discs, segs, SPEC))
