@@ -8,13 +8,19 @@ states run through the package's Agent, OtherAgentsStatesSensor and GA3CCADRLPol
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 from giant_common.geometry import StaticGeometry, point_segment_distance
 from giant_experiments.baselines import ga3c_checkpoint as ckpt
-from giant_experiments.baselines.ga3c_cadrl import Ga3cCadrlPolicy, ga3c_observation
+from giant_experiments.baselines.config import load_baseline_config
+from giant_experiments.baselines.ga3c_cadrl import (
+    Ga3cCadrlPolicy,
+    ga3c_observation,
+    ga3c_observations,
+)
 from giant_experiments.baselines.ga3c_network import Ga3cNetwork, default_model_path
 from giant_experiments.baselines.static_obstacles import wall_discs
 from giant_local_nav.policy_api import EpisodeContext, StepInput
@@ -121,3 +127,92 @@ def test_walls_enter_as_static_agents(net):
     np.testing.assert_allclose(rows[:, 1], 0.5)            # all on the wall, left of the robot
     np.testing.assert_allclose(rows[:, 2:4], 0.0)          # static
     assert np.all(np.diff(rows[:, 6]) <= 1e-12)            # closest last
+
+
+def _crowd(rng: np.random.Generator, counts: list[int], columns: int):
+    """Robots with ``counts[r]`` other agents each, padded to ``columns`` rows of junk, the
+    real rows scattered among them. Agents sit on a few rings around their robot (equal
+    rounded surface distances) and every third robot has exact copies of agents with other
+    velocities (full ties: only the agent order tells them apart)."""
+    n = len(counts)
+    pos = rng.uniform(-5, 5, (n, 2))
+    heading = rng.uniform(-np.pi, np.pi, n)
+    goal = pos + rng.uniform(-4, 4, (n, 2))
+    goal[0] = pos[0]                                           # at its goal: no direction
+    others = rng.uniform(-1e3, 1e3, (n, columns, 5))           # junk in the padding
+    present = np.zeros((n, columns), bool)
+    for r, k in enumerate(counts):
+        ring = rng.choice([0.75, 1.5, 2.25], k)
+        ang = rng.uniform(-np.pi, np.pi, k)
+        agents = np.column_stack([pos[r] + ring[:, None] * np.column_stack([np.cos(ang),
+                                                                             np.sin(ang)]),
+                                  rng.uniform(-1, 1, (k, 2)), np.full(k, 0.2)])
+        if r % 3 == 0 and k >= 4:
+            agents[k // 2:k // 2 + 2, :2] = agents[:2, :2]
+            agents[k // 2:k // 2 + 2, 4] = agents[:2, 4]
+        cols = np.sort(rng.choice(columns, k, replace=False))
+        others[r, cols], present[r, cols] = agents, True
+    return pos, heading, goal, others, present
+
+
+@pytest.mark.parametrize(("max_others", "horizon"), [(19, np.inf), (5, 1.8), (0, np.inf)])
+def test_batched_observations_equal_the_per_robot_ones(max_others, horizon):
+    rng = np.random.default_rng(7)
+    counts = [0, 1, 2, 3, 19, 20, 33, 7, 0, 12] + list(rng.integers(0, 30, 30))
+    pos, heading, goal, others, present = _crowd(rng, counts, 40)
+    got = ga3c_observations(pos, heading, goal, 0.2, 1.0, others, present, max_others, 19,
+                            horizon)
+    want = np.array([ga3c_observation(pos[r], heading[r], goal[r], 0.2, 1.0,
+                                      others[r][present[r]], max_others, 19, horizon)
+                     for r in range(len(pos))])
+    if max_others:
+        assert set(want[:, 0].astype(int)) >= {0, 1, max_others}
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_batched_network_equals_one_robot_at_a_time(net, pairs):
+    # Sequences of every length 0 .. 19 in one batch, shuffled. Not to 1e-9: float32 matrix
+    # products round differently with the batch's row count (by ~1e-6 here), while a robot
+    # fed another robot's sequence or state is off by far more than 1e-5.
+    rng = np.random.default_rng(3)
+    x = np.vstack([pairs["net_inputs"], pairs["obs_inputs"]])
+    x = x[rng.permutation(len(x))]
+    assert set(x[:, 0].astype(int)) == set(range(20))
+    one = np.vstack([net.probs(row) for row in x])
+    np.testing.assert_allclose(net.probs(x), one, rtol=0, atol=1e-5)
+    np.testing.assert_array_equal(net.lstm(np.zeros((3, 19, 7), np.float32),
+                                           np.zeros(3, np.int32)), 0.0)
+
+
+def _shown_reference(statics, position, radius, cfg):
+    """The static discs one robot is shown, straight from the definition."""
+    rel = statics[:, :2] - position
+    gap = np.hypot(rel[:, 0], rel[:, 1]) - statics[:, 2] - radius
+    sector = ((np.arctan2(rel[:, 1].copy(), rel[:, 0].copy()) + np.pi) / (2 * np.pi)
+              * cfg.wall_sectors).astype(int) % cfg.wall_sectors
+    best = {}
+    for k in np.nonzero(gap <= cfg.wall_range_m)[0]:       # the lower index wins a tie
+        if sector[k] not in best or gap[k] < gap[best[sector[k]]]:
+            best[sector[k]] = k
+    return statics[sorted(best.values(), key=lambda k: (gap[k], sector[k]))[:cfg.max_wall_discs]]
+
+
+def test_visible_statics_match_their_definition(net):
+    # Discs every 0.25 m and robots on a 0.125 m grid: many exactly equal gaps.
+    geom = StaticGeometry(bounds=(-6, -6, 6, 6))
+    geom.add_segments(np.array([[-4.0, 0.0, 4.0, 0.0], [1.0, -3.0, 1.0, 3.0],
+                                [-5.0, -5.0, 5.0, -5.0]]))
+    geom.add_discs(np.array([[-2.0, 2.0, 0.5]]))
+    cfg = replace(load_baseline_config().ga3c_cadrl, wall_disc_spacing_m=0.25,
+                  max_wall_discs=5)
+    policy = Ga3cCadrlPolicy(config=cfg, network=net)
+    policy.reset(EpisodeContext.from_params(geom, 1))
+    rng = np.random.default_rng(5)
+    pos = np.vstack([rng.integers(-40, 40, (60, 2)) * 0.125, [[5.5, 5.5], [1.0, 0.0]]])
+    got, shown = policy.visible_statics(pos, 0.2)
+    counts = shown.sum(axis=1)
+    assert counts.min() == 0 and counts.max() == cfg.max_wall_discs
+    np.testing.assert_array_equal(shown, np.arange(shown.shape[1]) < counts[:, None])
+    for r, p in enumerate(pos):
+        np.testing.assert_array_equal(got[r, :counts[r]],
+                                      _shown_reference(policy.statics, p, 0.2, cfg))

@@ -235,9 +235,10 @@ def straight_paths(starts: np.ndarray, goals: np.ndarray, spacing: float = 0.35
 def neighbour_centres(neighbours: np.ndarray, position: np.ndarray, radius: float
                       ) -> np.ndarray:
     """(M, 4) neighbour rows with (x, y) moved from the closest point of each body to the
-    centre of a disc of ``radius`` seen from ``position`` (the observer's position)."""
+    centre of a disc of ``radius`` seen from ``position`` (the observer's position; or one
+    observer position per row, (M, 2), to do several observers' neighbours at once)."""
     nb = np.array(neighbours, dtype=float).reshape(-1, 4)
-    d = nb[:, :2] - np.asarray(position, dtype=float)[:2]
+    d = nb[:, :2] - np.asarray(position, dtype=float)[..., :2]
     dist = np.hypot(d[:, 0], d[:, 1])
     far = dist > 1e-9
     nb[far, :2] += radius * d[far] / dist[far, None]

@@ -75,6 +75,64 @@ def ga3c_observation(position: np.ndarray, heading: float, goal: np.ndarray, rad
     return x
 
 
+def ga3c_observations(positions: np.ndarray, headings: np.ndarray, goals: np.ndarray,
+                      radius: float, pref_speed: float, others: np.ndarray, present: np.ndarray,
+                      max_others: int, slots: int = 19, sensing_horizon: float = np.inf
+                      ) -> np.ndarray:
+    """``ga3c_observation`` of R robots at once (R, 1 + 4 + 7 * slots): row r is robot r's,
+    with ``others[r][present[r]]`` as its other agents.
+
+    ``others`` (R, C, 5) x, y, vx, vy, radius, padded; ``present`` (R, C) marks each robot's
+    real rows (their order is that robot's agent order, which breaks full ties).
+    """
+    pos = np.asarray(positions, dtype=float).reshape(-1, 2)
+    to_goal = np.asarray(goals, dtype=float).reshape(-1, 2) - pos
+    dist = np.hypot(to_goal[:, 0], to_goal[:, 1])
+    prll = np.divide(to_goal, dist[:, None], out=to_goal.copy(), where=dist[:, None] > 1e-8)
+    orth = np.column_stack([-prll[:, 1], prll[:, 0]])
+    x = np.zeros((len(pos), 1 + HOST + OTHER * slots))
+    x[:, 1] = dist
+    x[:, 2] = wrap_half_open(np.asarray(headings, dtype=float) - np.arctan2(prll[:, 1],
+                                                                             prll[:, 0]))
+    x[:, 3:5] = pref_speed, radius
+    o = np.asarray(others, dtype=float)
+    rel = o[:, :, :2] - pos[:, None]
+    centre = np.hypot(rel[..., 0], rel[..., 1])
+    unseen = ~(np.asarray(present, dtype=bool) & (centre <= sensing_horizon))
+    if max_others == 0 or unseen.all():
+        return x
+    surface = centre - radius - o[:, :, 4]
+    p_orth = _rowdot(rel, orth)
+    key = np.round(surface, 2)
+    robot = np.arange(len(pos))[:, None]
+    # ``fed`` (R, min(C, max_others)): flat indices into the (R * C) agents, unseen ones last
+    fed = np.lexsort((p_orth, key, unseen))[:, :max_others] + robot * o.shape[1]
+    k_orth, k_key, k_unseen = (a.ravel()[fed] for a in (p_orth, key, unseen))  # the closest
+    fed = fed[robot, np.lexsort((k_orth, -k_key, k_unseen))]   # ones ... fed closest last
+    o, rel = o.reshape(-1, 5)[fed], rel.reshape(-1, 2)[fed]
+    vel = o[..., 2:4].copy()
+    rows = np.stack([_rowdot(rel, prll), p_orth.ravel()[fed], _rowdot(vel, prll),
+                     _rowdot(vel, orth), o[..., 4], radius + o[..., 4], surface.ravel()[fed]],
+                    axis=-1)
+    count = np.minimum((~unseen).sum(axis=1), max_others)
+    rows[np.arange(fed.shape[1]) >= count[:, None]] = 0.0
+    x[:, 0] = count
+    x[:, 1 + HOST:1 + HOST + OTHER * fed.shape[1]] = rows.reshape(len(pos), -1)
+    return x
+
+
+def _rowdot(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(R, C) dot products of each robot's rows a[r] (R, C, 2) with its vector v[r] (R, 2),
+    as one matrix-vector product per robot, like ``ga3c_observation``'s ``rel @ prll``, so
+    that the two round alike."""
+    return (a @ v[:, :, None])[:, :, 0]
+
+
+def group_rank(group: np.ndarray) -> np.ndarray:
+    """Position of each element within its run of equal values of sorted ``group``."""
+    return np.arange(len(group)) - np.searchsorted(group, group)
+
+
 class Ga3cCadrlPolicy:
     """GA3C-CADRL for N robots (implements ``policy_api.Policy``)."""
 
@@ -97,6 +155,9 @@ class Ga3cCadrlPolicy:
         self.ctx = context
         self.statics = wall_discs(context.geometry, self.cfg.wall_disc_radius_m,
                                   self.cfg.wall_disc_spacing_m)
+        self._x_order = np.argsort(self.statics[:, 0], kind="stable")
+        self._x_sorted = self.statics[self._x_order, 0]
+        self._max_static_radius = float(self.statics[:, 2].max(initial=0.0))
         self.stats = {"stopped_bad_neighbours": 0}
 
     @property
@@ -104,41 +165,67 @@ class Ga3cCadrlPolicy:
         return self.cfg.pref_speed_mps or self.ctx.robot.v_max
 
     def observations(self, step: StepInput, robots: np.ndarray) -> np.ndarray:
-        """(len(robots), 138) network inputs of the given robots."""
+        """(len(robots), 138) network inputs of the given robots: each one's neighbours
+        (disc centres), then the static discs it is shown."""
         ctx, cfg = self.ctx, self.cfg
         radius = ctx.robot.radius + cfg.radius_inflation_m
-        out = np.zeros((len(robots), self.net.input_size))
-        for row, i in enumerate(robots):
-            pos = step.poses[i, :2]
-            nb = neighbour_centres(step.neighbours[i], pos, ctx.robot.radius)
-            others = [np.column_stack([nb, np.full(len(nb), ctx.robot.radius)])]
-            if len(self.statics) and cfg.max_wall_discs > 0:
-                s = self.visible_statics(pos, radius)
-                others.append(np.column_stack([s[:, :2], np.zeros((len(s), 2)), s[:, 2]]))
-            out[row] = ga3c_observation(pos, float(step.poses[i, 2]), step.targets[i], radius,
-                                        self.pref_speed, np.vstack(others), cfg.max_others,
-                                        self.net.max_others, cfg.sensing_horizon_m)
-        return out
+        pos = step.poses[robots, :2]
+        nbs = [np.reshape(step.neighbours[i], (-1, 4)) for i in robots]
+        counts = np.array([len(nb) for nb in nbs], dtype=int)
+        owner = np.repeat(np.arange(len(robots)), counts)
+        slot = group_rank(owner)
+        centres = neighbour_centres(np.concatenate(nbs), pos[owner], ctx.robot.radius)
+        statics = np.zeros((len(robots), 0, 3))
+        shown = np.zeros((len(robots), 0), bool)
+        if len(self.statics) and cfg.max_wall_discs > 0:
+            statics, shown = self.visible_statics(pos, radius)
+        m = int(counts.max(initial=0))
+        others = np.zeros((len(robots), m + statics.shape[1], 5))
+        present = np.zeros(others.shape[:2], bool)
+        others[owner, slot, :4] = centres
+        others[owner, slot, 4] = ctx.robot.radius
+        present[owner, slot] = True
+        others[:, m:, :2], others[:, m:, 4] = statics[..., :2], statics[..., 2]
+        present[:, m:] = shown
+        return ga3c_observations(pos, step.poses[robots, 2], step.targets[robots], radius,
+                                 self.pref_speed, others, present, cfg.max_others,
+                                 self.net.max_others, cfg.sensing_horizon_m)
 
-    def visible_statics(self, position: np.ndarray, radius: float) -> np.ndarray:
-        """The static discs robot at ``position`` is shown (K, 3): the nearest one in each of
-        ``wall_sectors`` directions within ``wall_range_m``, then the ``max_wall_discs``
-        nearest of those. Why sectors: the nearest discs of a long wall all sit beside the
-        robot; one per direction also shows the wall ahead, where the robot is going."""
+    def visible_statics(self, positions: np.ndarray, radius: float
+                        ) -> tuple[np.ndarray, np.ndarray]:
+        """The static discs each robot at ``positions`` (R, 2) is shown, (R, K, 3) and which of
+        those rows are real (R, K): the nearest one in each of ``wall_sectors`` directions
+        within ``wall_range_m``, then the ``max_wall_discs`` nearest of those, nearest first
+        (ties: the lower sector, the lower disc index). Why sectors: the nearest discs of a
+        long wall all sit beside the robot; one per direction also shows the wall ahead,
+        where the robot is going."""
         cfg, st = self.cfg, self.statics
-        rel = st[:, :2] - position
-        gap = np.hypot(rel[:, 0], rel[:, 1]) - st[:, 2] - radius
-        near = np.nonzero(gap <= cfg.wall_range_m)[0]
-        if len(near) == 0:
-            return np.zeros((0, 3))
-        sector = ((np.arctan2(rel[near, 1], rel[near, 0]) + np.pi) / (2 * np.pi)
+        # Only discs within ``reach`` in x can be in range: look at that window of the discs
+        # sorted by x (the margin keeps a disc exactly at the range in).
+        reach = cfg.wall_range_m + radius + self._max_static_radius + 1e-6
+        lo = np.searchsorted(self._x_sorted, positions[:, 0] - reach)
+        hi = np.searchsorted(self._x_sorted, positions[:, 0] + reach, side="right")
+        robot = np.repeat(np.arange(len(positions)), hi - lo)
+        disc = self._x_order[lo[robot] + group_rank(robot)]
+        dx, dy = st[disc, 0] - positions[robot, 0], st[disc, 1] - positions[robot, 1]
+        gap = np.hypot(dx, dy) - st[disc, 2] - radius
+        near = gap <= cfg.wall_range_m
+        robot, disc, gap, dx, dy = robot[near], disc[near], gap[near], dx[near], dy[near]
+        sector = ((np.arctan2(dy, dx) + np.pi) / (2 * np.pi)
                   * cfg.wall_sectors).astype(int) % cfg.wall_sectors
-        order = np.lexsort((gap[near], sector))                  # by sector, nearest first
+        group = robot * cfg.wall_sectors + sector
+        order = np.lexsort((disc, gap, group))         # by robot and sector, nearest first
         first = np.ones(len(order), bool)
-        first[1:] = sector[order][1:] != sector[order][:-1]
-        winners = near[order[first]]
-        winners = winners[np.argsort(gap[winners], kind="stable")[:cfg.max_wall_discs]]
-        return st[winners]
+        first[1:] = group[order][1:] != group[order][:-1]
+        winners = order[first]
+        winners = winners[np.lexsort((gap[winners], robot[winners]))]
+        rank = group_rank(robot[winners])
+        winners, rank = winners[rank < cfg.max_wall_discs], rank[rank < cfg.max_wall_discs]
+        out = np.zeros((len(positions), int(rank.max(initial=-1)) + 1, 3))
+        shown = np.zeros(out.shape[:2], bool)
+        out[robot[winners], rank] = st[disc[winners]]
+        shown[robot[winners], rank] = True
+        return out, shown
 
     def decode(self, probs: np.ndarray) -> np.ndarray:
         """(B, 11) probabilities -> (B, 2) (v, w) commands of our robot."""
@@ -153,10 +240,12 @@ class Ga3cCadrlPolicy:
         if self.ctx is None:
             raise RuntimeError("Ga3cCadrlPolicy.act called before reset")
         ok = usable_robots(step)
-        for i in np.nonzero(ok)[0]:
-            if not np.all(np.isfinite(step.neighbours[i])):
-                self.stats["stopped_bad_neighbours"] += 1
-                ok[i] = False
+        nbs = [np.reshape(nb, (-1, 4)) for nb in step.neighbours]
+        owner = np.repeat(np.arange(step.n), [len(nb) for nb in nbs])
+        bad = np.zeros(step.n, bool)
+        bad[owner[~np.isfinite(np.concatenate([np.zeros((0, 4)), *nbs])).all(axis=1)]] = True
+        self.stats["stopped_bad_neighbours"] += int(np.count_nonzero(ok & bad))
+        ok &= ~bad
         cmds = np.zeros((step.n, 2))
         robots = np.nonzero(ok)[0]
         if len(robots):

@@ -74,19 +74,8 @@ class Ga3cNetwork:
         w = self.weights
         x = np.asarray(x, dtype=np.float32).reshape(-1, self.input_size)
         xn = (x - w["obs_mean"]) / w["obs_std"]
-        b = len(x)
         lengths = np.clip(x[:, 0].astype(np.int32), 0, self.max_others)
-        seq = xn[:, 1 + HOST:].reshape(b, self.max_others, OTHER)
-        h = np.zeros((b, HIDDEN), np.float32)
-        c = np.zeros((b, HIDDEN), np.float32)
-        kernel, bias, fb = w["lstm_kernel"], w["lstm_bias"], np.float32(w["forget_bias"])
-        for t in range(int(lengths.max(initial=0))):
-            live = lengths > t
-            gates = np.concatenate([seq[live, t], h[live]], axis=1) @ kernel + bias
-            i, j, f, o = np.split(gates, 4, axis=1)
-            c_new = _sigmoid(f + fb) * c[live] + _sigmoid(i) * np.tanh(j)
-            h[live] = _sigmoid(o) * np.tanh(c_new)
-            c[live] = c_new
+        h = self.lstm(xn[:, 1 + HOST:].reshape(len(x), self.max_others, OTHER), lengths)
         z = np.concatenate([xn[:, 1:1 + HOST], h], axis=1)
         for name in ("layer1", "layer2", "fc1"):
             z = np.maximum(z @ w[f"{name}_kernel"] + w[f"{name}_bias"], 0.0)
@@ -94,6 +83,52 @@ class Ga3cNetwork:
         e = np.exp(logits - logits.max(axis=1, keepdims=True))
         return e / e.sum(axis=1, keepdims=True)
 
+    def lstm(self, seq: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Final hidden state (B, 64) of the LSTM run over ``seq[b, :lengths[b]]`` (B, T, 7)
+        from the zero state; zeros where a length is 0.
 
-def _sigmoid(a: np.ndarray) -> np.ndarray:
-    return (1.0 / (1.0 + np.exp(-a))).astype(np.float32)
+        All rows step together, one matrix product per step over the rows whose sequence is
+        still running, kept in their input order; a row leaves when its sequence ends. Why
+        that order and those batches: float32 matrix products round differently with the
+        number and position of the rows, and these are the batches the stored reference
+        episodes were computed with."""
+        w = self.weights
+        kernel, bias, fb = w["lstm_kernel"], w["lstm_bias"], np.float32(w["forget_bias"])
+        i, j, f, o = (slice(k * HIDDEN, (k + 1) * HIDDEN) for k in range(4))
+        out = np.zeros((len(seq), HIDDEN), np.float32)
+        steps = int(lengths.max(initial=0))
+        rows = np.nonzero(lengths > 0)[0]
+        running = lengths[rows, None] > np.arange(steps)             # (rows, T)
+        count = running.sum(axis=0)                                  # rows running at each t
+        # xh[t, :count[t]] = [x_t, h_t-1] of the rows running at t, in their input order
+        xh = np.zeros((steps + 1, len(rows), OTHER + HIDDEN), np.float32)
+        xh[:steps, :, :OTHER][np.arange(len(rows)) < count[:, None]] = \
+            seq[rows, :steps].transpose(1, 0, 2)[running.T]
+        c = np.zeros((len(rows), HIDDEN), np.float32)
+        with np.errstate(over="ignore"):                # exp(-a) = inf is sigmoid 0
+            for t in range(steps):
+                n = count[t]
+                gates = xh[t, :n] @ kernel
+                gates += bias
+                tanh_j = np.tanh(gates[:, j])
+                gates[:, f] += fb
+                s = _sigmoid_inplace(gates)             # (its j columns are unused)
+                c *= s[:, f]
+                tanh_j *= s[:, i]
+                c += tanh_j
+                h = np.multiply(s[:, o], np.tanh(c, out=tanh_j), out=xh[t + 1, :n, OTHER:])
+                if t + 1 < steps and count[t + 1] < n:  # these sequences end at t
+                    going = lengths[rows] > t + 1
+                    out[rows[~going]] = h[~going]
+                    rows, c = rows[going], c[going]
+                    xh[t + 1, :len(rows), OTHER:] = h[going]
+        out[rows] = xh[steps, :len(rows), OTHER:]
+        return out
+
+
+def _sigmoid_inplace(a: np.ndarray) -> np.ndarray:
+    """1 / (1 + exp(-a)) of a float32 array, computed in ``a``."""
+    np.negative(a, out=a)
+    np.exp(a, out=a)
+    a += 1.0
+    return np.divide(1.0, a, out=a)
