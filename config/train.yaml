@@ -13,6 +13,9 @@ env:
   # the paper's six at 10 m, plus (ours) the doorway at the evaluation's 15 m scale and
   # crowd sizes and a larger walled room: the places the policy alone failed
   scenarios: [random, circle, plus, doorway, room, hallway, doorway_train, room_train]
+  curriculum: uniform          # uniform | adaptive (ours: drawn as floor + 1 - recent success)
+  curriculum_floor: 0.1        # adaptive: the weight a fully solved scenario keeps
+  curriculum_horizon: 200      # adaptive: robot-episodes the success average spans
   robots:                      # robot count drawn uniformly per episode (ours)
     random: [6, 16]
     circle: [8, 24]

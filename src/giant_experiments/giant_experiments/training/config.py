@@ -29,6 +29,7 @@ from giant_common.config import (
     non_empty,
     param,
 )
+from giant_experiments.training.curriculum import MODES as CURRICULA
 from giant_local_nav import variants
 
 EXPERTS = ("nh-orca", "nh-orca-safe", "potential_field")
@@ -59,6 +60,13 @@ class EnvConfig(Checked):
                             note="range: every robot within LiDAR range (ground truth); lidar: "
                                  "only robots the observer's own beams hit now, as its LiDAR "
                                  "tracker reports them (tracks are published only while seen)")
+    curriculum: str = param("uniform", check=choice(*CURRICULA),
+                            note="how a world draws its next scenario: uniform, or adaptive "
+                                 "(more often where robots fail; training/curriculum.py)")
+    curriculum_floor: float = param(0.1, check=POSITIVE,
+                                    note="adaptive: weight = floor + (1 - recent success)")
+    curriculum_horizon: float = param(200.0, check=in_range(1.0),
+                                      note="adaptive: robot-episodes the success average spans")
 
     def __post_init__(self) -> None:
         super().__post_init__()

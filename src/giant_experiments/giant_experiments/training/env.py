@@ -12,7 +12,8 @@ model inputs with the same functions the node and the evaluation use, and scores
 
 A robot's episode ends when it arrives (terminal), collides (terminal) or the world's time
 limit passes (truncation: bootstrapped, not terminal). A world restarts with a freshly
-drawn scenario once none of its robots is active.
+drawn scenario once none of its robots is active; ``env.curriculum`` says how it is drawn
+(``curriculum.ScenarioCurriculum``: uniformly, or more often where robots fail).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from giant_sim.world import ACTIVE, ARRIVED, COLLIDED
 
 from giant_experiments.evaluation.splits import training_seed
 from giant_experiments.training.config import TrainConfig
+from giant_experiments.training.curriculum import ScenarioCurriculum
 from giant_experiments.training.tasks import (
     DrlNavTask,
     Perception,
@@ -61,6 +63,8 @@ class EpisodeStats:
     timeout: int = 0
     returns: list[float] = field(default_factory=list)
     plan_failures: int = 0
+    by_scenario: dict[str, list[int]] = field(default_factory=dict)
+    """scenario name -> [arrived, collided, timed out] robot-episodes"""
 
     @property
     def episodes(self) -> int:
@@ -102,7 +106,10 @@ class VecNavEnv:
         self.dt = self.sp.robot.dt
         self.max_steps = int(round(self.ec.max_episode_s / self.dt))
         self.planner = GlobalPlanner()
-        scs = [self._sample_scenario() for _ in range(self.W)]
+        self.curriculum = ScenarioCurriculum(self.ec.scenarios, self.ec.curriculum,
+                                             self.ec.curriculum_floor, self.ec.curriculum_horizon)
+        self.world_names = [""] * self.W       # the curriculum's name of each world's scenario
+        scs = [self._sample_scenario(k) for k in range(self.W)]
         self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise,
                                 params=self.task.world_params(self.sp),
                                 capacity=(self.N, CAPACITY_SEGMENTS, CAPACITY_DISCS))
@@ -141,6 +148,9 @@ class VecNavEnv:
             state["task"] = (make_task(state["cfg"], state["sp"], obs_cfg) if drl is None
                              else DrlNavTask(drl, state["sp"], obs_cfg))
         state.setdefault("expert_episodes", 0)
+        if "curriculum" not in state:   # from before the curriculum: uniform, as it was drawn
+            state["curriculum"] = ScenarioCurriculum(state["ec"].scenarios)
+            state["world_names"] = [sc.name for sc in state["world"].scenarios]
         self.__dict__.update(state)
         self.planner = GlobalPlanner()
         self.experts = [None] * self.W
@@ -151,16 +161,19 @@ class VecNavEnv:
         return self.task.obs_cfg
 
     # ------------------------------------------------------------------ scenarios and paths
-    def _sample_scenario(self) -> Scenario:
+    def _sample_scenario(self, k: int) -> Scenario:
+        """World ``k``'s next scenario (its name goes to ``world_names[k]``)."""
         for _ in range(20):
-            name = str(self.rng.choice(self.ec.scenarios))
+            name = self.curriculum.draw(self.rng)
             lo, hi = self.ec.robots.get(name, [1, self.N])
             # a world with fewer slots than the range's low end takes as many as it has
             n = int(self.rng.integers(min(lo, self.N), min(hi, self.N) + 1))
             try:
-                return load_scenario(name, agents=n, seed=training_seed(self.rng))
+                sc = load_scenario(name, agents=n, seed=training_seed(self.rng))
             except ScenarioError:
                 continue
+            self.world_names[k] = name
+            return sc
         raise RuntimeError("could not lay out a training scenario in 20 tries")
 
     def _plan_world(self, k: int) -> None:
@@ -327,10 +340,11 @@ class VecNavEnv:
         st.timeout += int(truncated.sum())
         st.returns.extend(self.returns[ended].tolist())
         self.returns[ended] = 0.0
+        self._record_outcomes(arrived, collided, truncated)
         reset = np.flatnonzero(~np.any(bw.status == ACTIVE, axis=1) | timeout)
         if len(reset):
             for k in reset:
-                bw.reset_world(int(k), self._sample_scenario())
+                bw.reset_world(int(k), self._sample_scenario(int(k)))
                 self._plan_world(int(k))
                 self.experts[int(k)] = None
             slots = (reset[:, None] * N + np.arange(N)[None]).ravel()
@@ -341,6 +355,18 @@ class VecNavEnv:
         self.obs = obs
         return Step(obs, r.reshape(-1), terminal.reshape(-1), truncated.reshape(-1),
                     self.alive.copy(), final_obs, final_idx)
+
+    def _record_outcomes(self, arrived: np.ndarray, collided: np.ndarray,
+                         truncated: np.ndarray) -> None:
+        """Per-scenario outcome counts for the log, and the curriculum's success rates."""
+        a, c, t = arrived.sum(axis=1), collided.sum(axis=1), truncated.sum(axis=1)
+        for k in np.flatnonzero(a + c + t):
+            name = self.world_names[k]
+            counts = self.stats.by_scenario.setdefault(name, [0, 0, 0])
+            counts[0] += int(a[k])
+            counts[1] += int(c[k])
+            counts[2] += int(t[k])
+            self.curriculum.record(name, int(a[k]), int(a[k] + c[k] + t[k]))
 
     def pop_stats(self) -> EpisodeStats:
         st, self.stats = self.stats, EpisodeStats()

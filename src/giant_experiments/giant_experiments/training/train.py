@@ -86,6 +86,12 @@ from giant_experiments.training.tasks import Task
 CSV_FIELDS = ["update", "stage", "robot_steps", "wall_s", "steps_per_s", "reward_per_step",
               "episodes", "success", "collision", "timeout", "return", "bc_loss",
               "actor_loss", "critic_loss", "approx_kl", "clip_frac", "action_std"]
+SCENARIO_LOG = "scenario_log.csv"
+SCENARIO_FIELDS = ["update", "robot_steps", "scenario", "episodes", "success", "collision",
+                   "timeout", "recent_success", "weight"]
+"""Per training scenario, every ``checkpoint_every`` updates: the robot-episodes that ended
+since the last row and their outcomes, and the curriculum's success average and draw weight
+(where the policy still fails, and where the worlds were sent)."""
 
 
 def retain_freed_memory() -> bool:
@@ -135,6 +141,8 @@ class Trainer:
         self.interrupted = False
         self._eval_pid = os.getpid()
         self.bc_buffer: ReplayBuffer | None = None   # not checkpointed (hundreds of MB)
+        self.scenario_counts: dict[str, list[int]] = {}  # since the last scenario_log row
+        self.scenario_pending = False                    # updates since the last row
 
     # ------------------------------------------------------------------ persistence
     def checkpoint_payload(self) -> dict[str, Any]:
@@ -323,7 +331,13 @@ class Trainer:
         dt = time.perf_counter() - t0
         self.state["update"] += 1
         self.state["wall_s"] += dt
-        st = self.env.pop_stats().rates()
+        stats = self.env.pop_stats()
+        self.scenario_pending = True
+        for name, counts in stats.by_scenario.items():
+            total = self.scenario_counts.setdefault(name, [0, 0, 0])
+            for i, c in enumerate(counts):
+                total[i] += c
+        st = stats.rates()
         row.update(update=self.state["update"], wall_s=round(self.state["wall_s"], 2),
                    steps_per_s=round(row["robot_steps"] / dt, 1), episodes=st["episodes"],
                    success=st["success"], collision=st["collision"], timeout=st["timeout"],
@@ -462,6 +476,9 @@ class Trainer:
             f.write(json.dumps({"from_update": int(self.state["update"]), **stamp()}) + "\n")
         trim_log(log, int(self.state["update"]))
         new_log = not log.exists()
+        scen_log = self.out / SCENARIO_LOG
+        trim_log(scen_log, int(self.state["update"]), SCENARIO_FIELDS)
+        new_scen_log = not scen_log.exists()
         previous = signal.signal(signal.SIGINT, self._on_sigint)
         bar = tqdm(total=int(total), initial=int(self.state["bc_steps"] + self.state["ppo_steps"]),
                    unit="step", disable=not progress, dynamic_ncols=True)
@@ -471,10 +488,13 @@ class Trainer:
                 self.settle_snapshots()
             if self.snapshot_due():            # one a Ctrl-C abandoned before the checkpoint
                 self.snapshot()
-            with log.open("a", newline="") as f:
+            with log.open("a", newline="") as f, scen_log.open("a", newline="") as fs:
                 writer = csv.DictWriter(f, CSV_FIELDS, extrasaction="ignore")
+                scen_writer = csv.DictWriter(fs, SCENARIO_FIELDS)
                 if new_log:
                     writer.writeheader()
+                if new_scen_log:
+                    scen_writer.writeheader()
                 while not self.done() and not self.interrupted:
                     before = self.state["bc_steps"] + self.state["ppo_steps"]
                     row = self.step()
@@ -489,18 +509,43 @@ class Trainer:
                     if self.snapshot_due():
                         self.snapshot()
                     if self.state["update"] % self.cfg.checkpoint_every == 0:
+                        scen_writer.writerows(self.scenario_rows())
+                        fs.flush()
                         self.save()
                     if max_updates is not None and done_updates >= max_updates:
                         break
         finally:
             bar.close()
             signal.signal(signal.SIGINT, previous)
+            if self.scenario_pending:       # the updates since the last row, as checkpointed
+                with scen_log.open("a", newline="") as fs:
+                    csv.DictWriter(fs, SCENARIO_FIELDS).writerows(self.scenario_rows())
             self.save()
         if self.interrupted:
             print(f"giant_train: interrupted; checkpoint saved to {self.out / 'checkpoint.pt'}",
                   file=sys.stderr)
             return 130
         return 0
+
+    def scenario_rows(self) -> list[dict[str, Any]]:
+        """The ``scenario_log.csv`` rows for the counts since the last ones (then cleared)."""
+        cur = self.env.curriculum
+        weights = dict(zip(cur.names, cur.weights().tolist(), strict=True))
+        recent = cur.state()
+        rows = []
+        for name in cur.names:
+            a, c, t = self.scenario_counts.get(name, (0, 0, 0))
+            n = a + c + t
+            rows.append({"update": self.state["update"],
+                         "robot_steps": int(self.state["bc_steps"] + self.state["ppo_steps"]),
+                         "scenario": name, "episodes": n,
+                         "success": round(a / n, 4) if n else "",
+                         "collision": round(c / n, 4) if n else "",
+                         "timeout": round(t / n, 4) if n else "",
+                         "recent_success": round(recent[name], 4),
+                         "weight": round(weights[name], 4)})
+        self.scenario_counts, self.scenario_pending = {}, False
+        return rows
 
     def _on_sigint(self, signum: int, frame: object) -> None:
         if self.interrupted:   # a second Ctrl-C: stop now (the finally block still saves)
@@ -760,10 +805,11 @@ def main(argv: list[str] | None = None) -> int:
     return code
 
 
-def trim_log(log: Path, update: int) -> None:
-    """Keep only the CSV rows the checkpoint has seen (``update`` and before), and no torn
-    last line: a run killed after its last checkpoint logged updates that ``--resume`` will
-    redo, and a kill mid-write can leave half a row. Rewritten atomically."""
+def trim_log(log: Path, update: int, fields: list[str] = CSV_FIELDS) -> None:
+    """Keep only the CSV rows (of columns ``fields``) the checkpoint has seen (``update`` and
+    before), and no torn last line: a run killed after its last checkpoint logged updates
+    that ``--resume`` will redo, and a kill mid-write can leave half a row. Rewritten
+    atomically."""
     if not log.exists():
         return
     text = log.read_text()
@@ -774,7 +820,7 @@ def trim_log(log: Path, update: int) -> None:
     keep = [lines[0]]
     for line in lines[1:]:
         row = next(csv.reader([line]), [])
-        if (not line.endswith("\n") or len(row) != len(CSV_FIELDS)
+        if (not line.endswith("\n") or len(row) != len(fields)
                 or not row[0].isdigit() or int(row[0]) > update):
             break
         keep.append(line)
