@@ -7,11 +7,13 @@ and +-0.1 m uniform noise on the odometry position, +-0.1 m/s and rad/s on its t
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
-from giant_tracker.association import associate
+from giant_tracker.association import associate, associate_blocks
+from giant_tracker.batch import block_pairs
 from giant_tracker.cloud import CLOUD_DTYPE, FIELDS, POINT_STEP, pack, unpack
 from giant_tracker.params import ConfigError, flat_params, load_params, with_overrides
 from giant_tracker.scan import Scan, ScanError, make_scan, scan_to_world, valid_returns
@@ -287,6 +289,47 @@ def test_assignment_is_optimal_and_gated() -> None:
     assert un_t.tolist() == [2] and un_m.tolist() == []
     pairs, _, un_m = associate(d2, np.full_like(d2, 2.0), gate_chi2=11.8, gate_max_m=1.0)
     assert len(pairs) == 0 and un_m.tolist() == [0, 1]
+
+
+def _best_gated(d2: np.ndarray, ok: np.ndarray) -> set[tuple[int, int]]:
+    """Brute force: the most gated pairs, then the least summed d2 among those."""
+    t, m = d2.shape
+    best, best_key = set(), (0, 0.0)
+    rows = list(range(t))
+    for cols in itertools.permutations(range(max(t, m)), t):
+        pairs = {(i, j) for i, j in zip(rows, cols, strict=True) if j < m and ok[i, j]}
+        key = (len(pairs), -sum(d2[i, j] for i, j in pairs))
+        if key > best_key:
+            best, best_key = pairs, key
+    return best
+
+
+def test_block_assignment_is_each_blocks_optimal_assignment() -> None:
+    """All robots' assignments at once: each robot's block gets what assigning it alone gives
+    (the brute-force optimum over its gated pairs), whether or not its gates overlap."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        nb = int(rng.integers(1, 6))
+        tn, cn = rng.integers(0, 4, nb), rng.integers(0, 4, nb)
+        ts, cs = np.cumsum(tn) - tn, np.cumsum(cn) - cn
+        blk, ti, mi = block_pairs(ts, tn, cs, cn)
+        d2 = rng.uniform(0.0, 20.0, len(ti))
+        dist = rng.uniform(0.0, 1.5, len(ti))
+        got_t, got_m = associate_blocks(d2, dist, blk, ti, mi, gate_chi2=11.8, gate_max_m=1.0)
+        assert np.all(np.diff(got_t) > 0)  # by track, each track at most once
+        got = set(zip(got_t.tolist(), got_m.tolist(), strict=True))
+        want = set()
+        for k in range(nb):
+            sel = blk == k
+            if not sel.any():
+                continue
+            shape = (int(tn[k]), int(cn[k]))
+            a, b = d2[sel].reshape(shape), dist[sel].reshape(shape)
+            one = _best_gated(a, (a <= 11.8) & (b <= 1.0))
+            pairs, _, _ = associate(a, b, gate_chi2=11.8, gate_max_m=1.0)
+            assert set(map(tuple, pairs.tolist())) == one
+            want |= {(i + int(ts[k]), j + int(cs[k])) for i, j in one}
+        assert got == want
 
 
 def test_cloud_layout() -> None:

@@ -48,9 +48,11 @@ class MapBackground:
             self._corr = None
             return
         _, (iy, ix) = distance_transform_edt(~occ, return_indices=True)
-        # World coordinates of the centre of the nearest occupied cell, per cell.
+        # World coordinates of the centre of the nearest occupied cell, per cell (i, j) at
+        # row i * W + j: a flat table, gathered with take (cheaper than 2-D indexing).
         self._corr = np.stack([self.origin[0] + (ix + 0.5) * self.resolution,
-                               self.origin[1] + (iy + 0.5) * self.resolution], axis=-1)
+                               self.origin[1] + (iy + 0.5) * self.resolution],
+                              axis=-1).reshape(-1, 2)
 
     def nearest(self, xy: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """(distance to the nearest occupied cell's surface (M,), its centre (M, 2)).
@@ -66,7 +68,7 @@ class MapBackground:
         # Clipped before the cast: a point 1e30 m away (garbage odometry) is just "outside".
         ij = clip(np.floor((xy - self.origin) / self.resolution), -1.0,
                   float(max(h, w))).astype(np.int64)
-        corr = self._corr[clip(ij[:, 1], 0, h - 1), clip(ij[:, 0], 0, w - 1)]
+        corr = self._corr.take(clip(ij[:, 1], 0, h - 1) * w + clip(ij[:, 0], 0, w - 1), axis=0)
         # Distance to the cell's surface rather than its centre: cells have a size.
         dist = np.maximum(norm(xy - corr, axis=1) - 0.5 * self.resolution, 0.0)
         return dist, corr
@@ -230,17 +232,19 @@ def rigid_fit(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray]:
 
 def icp_static_fraction(points: np.ndarray, background: MapBackground | AccumulatedBackground,
                         tol: np.ndarray, t: float, iterations: int, max_shift_m: float,
-                        max_rot_rad: float, inlier_m: float) -> float:
+                        max_rot_rad: float, inlier_m: float,
+                        first: tuple[np.ndarray, np.ndarray] | None = None) -> float:
     """Share of a cluster's points on the background after aligning it by ICP.
 
     Correspondences further than ``inlier_m`` are outliers and take no part in a fit; an
     alignment that needs more than ``max_shift_m`` (of the cluster centroid) or
     ``max_rot_rad`` is not accepted, since the ego pose is never that wrong -- the share
-    before that step is returned.
+    before that step is returned. ``first``: ``background.nearest(points, t)`` when the
+    caller has it already.
     """
     cur = points
     centroid = points.mean(axis=0)
-    dist, corr = background.nearest(cur, t)
+    dist, corr = background.nearest(cur, t) if first is None else first
     best = float(np.mean(dist <= tol))
     total_rot = 0.0
     for _ in range(iterations):

@@ -27,10 +27,12 @@ is their overhead, not their arithmetic. Here every phase handles all robots' da
 once: the returns of robot k are one contiguous block of the points (a block boundary
 always breaks a cluster), the tracks of all robots are one table sorted by owner, and
 everything that pairs things up (split by tracks, gating, merging) only pairs a robot's
-own. Each robot's result is the one its own tracker would give; only the optimal
-assignment runs robot by robot. :class:`giant_tracker.tracker.Tracker` is the one-robot
-case, and the only one that may run without a map (its accumulated background is one
-robot's memory of what it saw).
+own. Each robot's result is the one its own tracker would give; only a robot whose gates
+overlap has its optimal assignment solved on its own (:func:`.association.associate_blocks`).
+Rows are gathered with ``ndarray.take``: on these small strided rows, fancy indexing costs
+several times more. :class:`giant_tracker.tracker.Tracker` is the one-robot case, and the
+only one that may run without a map (its accumulated background is one robot's memory of
+what it saw).
 
 Published per track: stable id (per robot), the cluster's point closest to the robot, the
 world velocity and turn rate, the same velocity in the robot frame, range/bearing of the
@@ -40,19 +42,20 @@ closest point, age since birth and position/velocity standard deviations.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
+from operator import attrgetter
 
 import numpy as np
 from giant_common.lidar_mount import LidarMount, sensor_poses
 
 from giant_tracker import imm, kalman
-from giant_tracker.association import associate
+from giant_tracker.association import associate_blocks
 from giant_tracker.background import AccumulatedBackground, MapBackground, icp_static_fraction
 from giant_tracker.ego import EgoBatch, wrap
 from giant_tracker.params import TrackerParams, load_params
 from giant_tracker.scan import Scan, ScanPoints, scan_to_world
 from giant_tracker.segmentation import Clusters, cluster_features, segment, split_by_tracks
-from giant_tracker.vec import columns, diff1, norm
+from giant_tracker.vec import columns, norm, run_lengths
 
 
 @dataclass(frozen=True)
@@ -141,15 +144,30 @@ class TrackTable:
     def __len__(self) -> int:
         return len(self.owner)
 
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """The arrays, in field order."""
+        return _track_columns(self)
+
     def take(self, idx: np.ndarray) -> TrackTable:
         """The rows ``idx`` (an index or mask array) as a new table."""
-        return TrackTable(*(getattr(self, f.name)[idx] for f in fields(self)))
+        if idx.dtype == bool:
+            idx = idx.nonzero()[0]
+        return TrackTable(*[a.take(idx, axis=0) for a in self.columns()])
 
     def concat(self, other: TrackTable) -> TrackTable:
-        """Both tables' rows, re-sorted by owner (stably: a robot's rows in ``self`` first)."""
-        both = TrackTable(*(np.concatenate([getattr(self, f.name), getattr(other, f.name)])
-                            for f in fields(self)))
-        return both.take(np.argsort(both.owner, kind="stable"))
+        """Both tables' rows, re-sorted by owner (stably: a robot's rows in ``self`` first).
+
+        With one side empty the other is returned as it is, not copied."""
+        if len(other) == 0:
+            return self
+        if len(self) == 0:
+            return other
+        order = np.argsort(np.concatenate([self.owner, other.owner]), kind="stable")
+        return TrackTable(*[np.concatenate([a, b]).take(order, axis=0)
+                            for a, b in zip(self.columns(), other.columns(), strict=True)])
+
+
+_track_columns = attrgetter(*(f.name for f in fields(TrackTable)))
 
 
 @dataclass
@@ -222,18 +240,16 @@ def block_pairs(a_start: np.ndarray, a_count: np.ndarray, b_start: np.ndarray,
     row-major inside a block: (block (P,), i (P,), j (P,)). The pairs a robot's own
     tracker would form among its tracks and clusters, for all robots at once."""
     n = a_count * b_count
-    total = int(n.sum())
-    blk = np.repeat(np.arange(len(n)), n)
-    off = np.arange(total) - np.repeat(np.cumsum(n) - n, n)
-    nb = b_count[blk]
-    return blk, a_start[blk] + off // nb, b_start[blk] + off % nb
+    end = n.cumsum()
+    blk = np.arange(len(n)).repeat(n)
+    row, col = np.divmod(np.arange(int(end[-1]) if len(n) else 0) - (end - n)[blk], b_count[blk])
+    return blk, a_start[blk] + row, b_start[blk] + col
 
 
 def _blocks(sorted_keys: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Start and length of each key 0..n-1's run in a sorted key array."""
-    lo = np.searchsorted(sorted_keys, np.arange(n))
-    hi = np.searchsorted(sorted_keys, np.arange(n), side="right")
-    return lo, hi - lo
+    count = np.bincount(sorted_keys, minlength=n)
+    return count.cumsum() - count, count
 
 
 class TrackerBatch:
@@ -252,7 +268,11 @@ class TrackerBatch:
         # Allocated only once accumulation starts (``recentre``), so cheap to hold.
         self.accum = AccumulatedBackground(b.accum_resolution_m, b.accum_min_hits,
                                            b.accum_half_life_s, b.accum_grid_m)
-        self.tracks = TrackTable.empty()
+        # The tracks of the robots stepped last, and those of the others: a robot that is
+        # not stepped (arrived, collided) keeps its tracks, but a step leaves them where they
+        # are instead of splitting and re-merging the table around them every time.
+        self._stepped = TrackTable.empty()
+        self._held = TrackTable.empty()
         self.next_id = np.ones(self.n, dtype=np.int64)
         self.t = np.full(self.n, math.nan)      # NaN: no scan since the last reset
         self._model: tuple[float, imm.IMMModel] | None = None
@@ -274,12 +294,18 @@ class TrackerBatch:
         self._forget(rows)
         self.ego.reset(rows)
 
+    @property
+    def tracks(self) -> TrackTable:
+        """All robots' tracks, sorted by owner."""
+        return self._stepped.concat(self._held)
+
     def _forget(self, rows: np.ndarray) -> None:
         if len(rows) == 0:
             return
         gone = np.zeros(self.n, dtype=bool)
         gone[rows] = True
-        self.tracks = self.tracks.take(~gone[self.tracks.owner])
+        self._stepped = self._stepped.take(~gone[self._stepped.owner])
+        self._held = self._held.take(~gone[self._held.owner])
         self.accum.clear()
         self.t[rows] = math.nan
 
@@ -315,14 +341,16 @@ class TrackerBatch:
             tw = np.asarray(twists, dtype=float).reshape(n, 2)[rows]
             has = np.isfinite(tw).all(axis=1)
         ego, Pego, why = self.ego.update(rows, t, poses[rows], tw, has)
-        self._forget(rows[np.array([bool(w) for w in why], dtype=bool)])
+        if any(why):
+            self._forget(rows[np.array([bool(w) for w in why], dtype=bool)])
         prev = self.t[rows]
         dt = np.where(np.isnan(prev), 0.0, t - prev)
         self.t[rows] = t
 
         sp = self.p.scan
         sensor = ego if self.mount.centred else sensor_poses(ego, self.mount)  # exact returns
-        sub = replace(scan, ranges=scan.ranges[rows])
+        sub = scan if nr == n else Scan(scan.ranges[rows], scan.angle_min, scan.angle_increment,
+                                        scan.range_min, scan.range_max)
         pts = scan_to_world(sub, sensor, sp.max_range_m, sp.no_return_margin_m)
         background = self.map if self.map is not None else self.accum
         if self.map is None and nr:
@@ -331,41 +359,43 @@ class TrackerBatch:
         # Predict first: without a map, returns near a confirmed track stay dynamic.
         local = np.full(n, -1, dtype=np.int64)
         local[rows] = np.arange(nr)
-        mine = local[self.tracks.owner] >= 0
-        S = self.tracks.take(mine)
-        rest = self.tracks.take(~mine)
+        if (local[self._stepped.owner] >= 0).all() and (local[self._held.owner] < 0).all():
+            S, rest = self._stepped, self._held  # S is updated in place, then kept
+        else:
+            tracks = self.tracks
+            mine = local[tracks.owner] >= 0
+            S, rest = tracks.take(mine), tracks.take(~mine)
         s_rob = local[S.owner]
-        Xm, Pm, mu, X, P = self._predict(S, dt[s_rob])
+        Xm, Pm, mu, pos, cov = self._predict(S, dt[s_rob])
 
         b = self.p.background
-        dist, _ = background.nearest(pts.xy, t)
+        dist, corr = background.nearest(pts.xy, t)
         tol = b.point_tol_m + b.point_tol_range_frac * pts.rng
         static = dist <= tol
         if self.map is None and len(S) and static.any():
             conf = S.confirmed
             if conf.any():
-                near = norm(pts.xy[:, None, :] - X[None, conf, :2], axis=2)
+                near = norm(pts.xy[:, None, :] - pos[None, conf], axis=2)
                 static &= ~np.any(near < self.p.sensor.robot_radius + 0.1, axis=1)
 
-        est = S.hits >= 2
-        objects, clusters, structure = self._objects(pts, static, dist, tol, background, t,
-                                                     sub, X[est, :2], s_rob[est])
+        est = (S.hits >= 2).nonzero()[0]
+        objects, clusters, structure = self._objects(pts, static, dist, corr, tol, background,
+                                                     t, sub, pos.take(est, axis=0),
+                                                     s_rob[est])
         c_rob = objects.robots()[clusters.starts]
-        z, R = self._measurements(clusters, Pego[c_rob])
+        z, R = self._measurements(clusters, Pego.take(c_rob, axis=0))
         free = self._free_evidence(objects, clusters, t)
-        matched = self._associate_update(S, s_rob, Xm, Pm, mu, X, P, z, R, clusters, c_rob,
+        matched = self._associate_update(S, s_rob, Xm, Pm, mu, pos, cov, z, R, clusters, c_rob,
                                          free, t, nr)
-        born = self._births(z, R, clusters, rows[c_rob], matched, free, t)
-        stepped = self._prune(S.concat(born), t)
+        stepped = self._prune(self._births(S, z, R, clusters, rows[c_rob], matched, free, t), t)
         if self.map is None and nr:
             self._accumulate(pts, static, objects, structure, clusters, matched, S, t)
             self._mark_free(sub, ego[0])
-        self.tracks = rest.concat(stepped)
-        res = BatchResult(rows, errors, ego, why, np.bincount(pts.robots(), minlength=nr),
-                          np.bincount(pts.robots()[static], minlength=nr),
-                          np.bincount(c_rob, minlength=nr))
-        self._outputs(res, stepped, ego, local, t)
-        return res
+        self._stepped, self._held = stepped, rest
+        return BatchResult(rows, errors, ego, why, np.bincount(pts.robots(), minlength=nr),
+                           np.bincount(pts.robots()[static], minlength=nr),
+                           np.bincount(c_rob, minlength=nr),
+                           **self._outputs(stepped, ego, local, t))
 
     def _imm_model(self, dt: float) -> imm.IMMModel:
         if self._model is None or abs(self._model[0] - dt) > 1e-9:
@@ -375,23 +405,25 @@ class TrackerBatch:
     def _predict(self, S: TrackTable, dt: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """IMM prediction of each track over its robot's ``dt`` (tracks of a robot that just
-        (re)started are not predicted), and the combined (X, P)."""
+        (re)started are not predicted), and the combined position (T, 2) and its covariance
+        (T, 2, 2): all that gating and splitting need (the whole combined state follows the
+        update, :meth:`_associate_update`)."""
         if len(S) == 0:
-            nx = kalman.NX
-            return S.xm, S.Pm, S.mu, np.zeros((0, nx)), np.zeros((0, nx, nx))
+            return S.xm, S.Pm, S.mu, np.zeros((0, 2)), np.zeros((0, 2, 2))
         Xm, Pm, mu = S.xm, S.Pm, S.mu
-        for d in np.unique(dt[dt > 0.0]).tolist():
-            g = dt == d
-            if g.all():
-                Xm, Pm, mu = imm.predict(Xm, Pm, mu, d, self._imm_model(d))
-            else:
+        lo, hi = float(dt.min()), float(dt.max())
+        if lo == hi and lo > 0.0:  # the usual case: all robots' previous scans at one time
+            Xm, Pm, mu = imm.predict(Xm, Pm, mu, lo, self._imm_model(lo))
+        else:
+            for d in np.unique(dt[dt > 0.0]).tolist():
+                g = dt == d
                 Xm[g], Pm[g], mu[g] = imm.predict(Xm[g], Pm[g], mu[g], d, self._imm_model(d))
-        X, P = imm.combine(Xm, Pm, mu)
-        return Xm, Pm, mu, X, P
+        pos, cov = imm.combine(Xm[:, :, :2], Pm[:, :, :2, :2], mu)
+        return Xm, Pm, mu, pos, cov
 
-    def _objects(self, pts: ScanPoints, static: np.ndarray, dist: np.ndarray, tol: np.ndarray,
-                 background: MapBackground | AccumulatedBackground, t: float, scan: Scan,
-                 predicted: np.ndarray, pred_robot: np.ndarray
+    def _objects(self, pts: ScanPoints, static: np.ndarray, dist: np.ndarray, corr: np.ndarray,
+                 tol: np.ndarray, background: MapBackground | AccumulatedBackground, t: float,
+                 scan: Scan, predicted: np.ndarray, pred_robot: np.ndarray
                  ) -> tuple[ScanPoints, Clusters, np.ndarray]:
         """Cluster the returns and keep the clusters that may be objects.
 
@@ -422,7 +454,7 @@ class TrackerBatch:
         if seg.disc_centre:
             starts = split_by_tracks(seg_pts.xy, starts, predicted, r, seg.split_reach_m,
                                      2.0 * r + seg.split_reach_m, seg_pts.robots(), pred_robot)
-        count = diff1(np.append(starts, len(seg_pts)))
+        count = run_lengths(starts, len(seg_pts))
         good = np.ones(len(starts), dtype=bool)
         if self.map is None:
             share = np.add.reduceat(static[src].astype(float), starts) / count
@@ -430,13 +462,18 @@ class TrackerBatch:
         else:
             d_ord, tol_ord = dist[src], tol[src]
             near_bg = np.minimum.reduceat((d_ord < b.icp_inlier_m).astype(np.int8), starts) > 0
-            for c in near_bg.nonzero()[0].tolist():
-                s, e = starts[c], starts[c] + count[c]
-                frac = icp_static_fraction(seg_pts.xy[s:e], background, tol_ord[s:e], t,
-                                           b.icp_iterations, b.icp_max_shift_m,
-                                           b.icp_max_rot_rad, b.icp_inlier_m)
-                if frac >= b.static_fraction:
-                    good[c] = False
+            if near_bg.any():
+                # ICP's share before any alignment, for all clusters at once: most of those
+                # near the map lie on it already, or are too small to align.
+                frac = np.add.reduceat((d_ord <= tol_ord).astype(np.int64), starts) / count
+                corr_ord = corr[src]
+                for c in (near_bg & (frac < 1.0) & (count >= 2)).nonzero()[0].tolist():
+                    s, e = starts[c], starts[c] + count[c]
+                    frac[c] = icp_static_fraction(seg_pts.xy[s:e], background, tol_ord[s:e], t,
+                                                  b.icp_iterations, b.icp_max_shift_m,
+                                                  b.icp_max_rot_rad, b.icp_inlier_m,
+                                                  (d_ord[s:e], corr_ord[s:e]))
+                good &= ~(near_bg & (frac >= b.static_fraction))
         feats = cluster_features(seg_pts, starts, r if seg.disc_centre else 0.0,
                                  scan.ranges, scan.angle_increment, scan.full_circle,
                                  scan.range_max - self.p.scan.no_return_margin_m,
@@ -444,7 +481,7 @@ class TrackerBatch:
         wide = feats.extent > seg.max_extent_m
         bad = ~good | wide
         if bad.any():
-            structure[src[np.repeat(bad, count)]] = True
+            structure[src[bad.repeat(count)]] = True
         good &= ~wide & (count >= seg.min_points)
         return seg_pts, feats if good.all() else feats.select(good), structure
 
@@ -517,47 +554,45 @@ class TrackerBatch:
         self.accum.mark_free(ego[:2], dirs, np.maximum(ends, 0.0), float(self.t[0]))
 
     def _associate_update(self, S: TrackTable, s_rob: np.ndarray, Xm: np.ndarray,
-                          Pm: np.ndarray, mu: np.ndarray, X: np.ndarray, P: np.ndarray,
+                          Pm: np.ndarray, mu: np.ndarray, pos: np.ndarray, cov: np.ndarray,
                           z: np.ndarray, R: np.ndarray, cl: Clusters, c_rob: np.ndarray,
                           free: np.ndarray, t: float, nr: int) -> np.ndarray:
-        """Assign each robot's clusters to its predicted tracks (combined IMM prediction X,
-        P), update the matched ones and store every track's new state in ``S``.
+        """Assign each robot's clusters to its predicted tracks (the IMM prediction Xm, Pm,
+        mu; combined position ``pos`` and covariance ``cov``), update the matched ones and
+        store every track's new state in ``S``.
 
         Returns, per cluster, the index of its track in ``S`` (-1 for none)."""
         matched = np.full(len(z), -1, dtype=np.int64)
         if len(S) and len(z):
             ts, tn = _blocks(s_rob, nr)
             cs, cn = _blocks(c_rob, nr)
-            _, ti, mi = block_pairs(ts, tn, cs, cn)
-            d2 = kalman.mahalanobis2(X[ti], P[ti], z[mi], R[mi])
-            dist = norm(X[ti, :2] - z[mi], axis=1)
+            blk, ti, mi = block_pairs(ts, tn, cs, cn)
+            nu = z.take(mi, axis=0) - pos.take(ti, axis=0)  # innovation of each pair
+            dist = norm(nu, axis=1)
             a = self.p.association
-            n = tn * cn
-            first = np.cumsum(n) - n
-            got_t, got_m = [], []
-            for k in (n > 0).nonzero()[0].tolist():
-                o, shape = first[k], (tn[k], cn[k])
-                pairs, _, _ = associate(d2[o:o + n[k]].reshape(shape),
-                                        dist[o:o + n[k]].reshape(shape), a.gate_chi2,
-                                        a.gate_max_m)
-                got_t.append(pairs[:, 0] + ts[k])
-                got_m.append(pairs[:, 1] + cs[k])
-            ti = np.concatenate(got_t) if got_t else np.zeros(0, dtype=np.int64)
-            mi = np.concatenate(got_m) if got_m else np.zeros(0, dtype=np.int64)
+            # The squared Mahalanobis distance only where the pair is near enough to be gated
+            # at all (most pairs are a robot's tracks and clusters metres apart).
+            near = (dist <= a.gate_max_m).nonzero()[0]
+            d2 = np.full(len(ti), np.inf)
+            S_near = cov.take(ti[near], axis=0) + R.take(mi[near], axis=0)
+            d2[near] = kalman.quad2(nu.take(near, axis=0), kalman.inv2(S_near))
+            ti, mi = associate_blocks(d2, dist, blk, ti, mi, a.gate_chi2, a.gate_max_m)
             if len(ti):
-                xu, pu, mu_u = imm.update(Xm[ti], Pm[ti], mu[ti], z[mi], R[mi])
+                zm = z.take(mi, axis=0)
+                xu, pu, mu_u = imm.update(Xm.take(ti, axis=0), Pm.take(ti, axis=0),
+                                          mu.take(ti, axis=0), zm, R.take(mi, axis=0))
                 Xm[ti], Pm[ti], mu[ti] = xu, pu, mu_u
-                X[ti], P[ti] = imm.combine(xu, pu, mu_u)
                 matched[mi] = ti
                 S.hits[ti] += 1
                 S.last_t[ti] = t
-                S.closest_offset[ti] = cl.closest[mi] - z[mi]
+                S.closest_offset[ti] = cl.closest.take(mi, axis=0) - zm
                 S.is_disc[ti] = cl.is_disc[mi]
                 S.free_hits[ti] += free[mi]
                 S.misfit_sum[ti] += cl.disc_misfit[mi]
-        S.xm, S.Pm, S.mu, S.x, S.P = Xm, Pm, mu, X, P
+        S.xm, S.Pm, S.mu = Xm, Pm, mu
         if len(S):
-            S.max_disp = np.maximum(S.max_disp, norm(X[:, :2] - S.first_pos, axis=1))
+            S.x, S.P = imm.combine(Xm, Pm, mu)
+            S.max_disp = np.maximum(S.max_disp, norm(S.x[:, :2] - S.first_pos, axis=1))
             new = (~S.confirmed & (S.hits >= self.p.lifecycle.confirm_hits)
                    & (S.last_t == t) & self._moved_enough(S))
             S.confirmed |= new
@@ -584,15 +619,17 @@ class TrackerBatch:
             return ok
         return ok & (tr.max_disp >= lc.min_displacement_m) & (tr.free_hits >= lc.free_space_hits)
 
-    def _births(self, z: np.ndarray, R: np.ndarray, cl: Clusters, owner: np.ndarray,
-                matched: np.ndarray, free: np.ndarray, t: float) -> TrackTable:
-        """New tentative tracks of the unmatched clusters (``owner``: each cluster's robot),
-        numbered per robot in cluster order."""
+    def _births(self, S: TrackTable, z: np.ndarray, R: np.ndarray, cl: Clusters,
+                owner: np.ndarray, matched: np.ndarray, free: np.ndarray, t: float
+                ) -> TrackTable:
+        """``S`` with new tentative tracks of the unmatched clusters (``owner``: each
+        cluster's robot), numbered per robot in cluster order."""
         new = ((matched < 0) & (cl.count >= self.p.segmentation.min_points_birth)).nonzero()[0]
         if len(new) == 0:
-            return TrackTable.empty()
+            return S
         k = self.p.kalman
-        X0, P0 = kalman.initial(z[new], R[new], k.init_vel_sigma, k.init_omega_sigma)
+        zn = z.take(new, axis=0)
+        X0, P0 = kalman.initial(zn, R.take(new, axis=0), k.init_vel_sigma, k.init_omega_sigma)
         Xm0, Pm0, mu0 = imm.initial(X0, P0)
         own = owner[new]
         rank = np.arange(len(new)) - np.searchsorted(own, own)
@@ -600,15 +637,15 @@ class TrackerBatch:
         self.next_id += np.bincount(own, minlength=self.n)
         m = len(new)
         born = TrackTable(own, ids, Xm0, Pm0, mu0, X0, P0, np.full(m, t), np.full(m, t),
-                          z[new].copy(), np.ones(m, dtype=np.int64), np.zeros(m, dtype=bool),
-                          np.full(m, math.nan), np.zeros(m), cl.closest[new] - z[new],
+                          zn.copy(), np.ones(m, dtype=np.int64), np.zeros(m, dtype=bool),
+                          np.full(m, math.nan), np.zeros(m), cl.closest.take(new, axis=0) - zn,
                           cl.is_disc[new].astype(bool), free[new].astype(np.int64),
                           cl.disc_misfit[new].astype(float))
         if self.p.lifecycle.confirm_hits <= 1:
             ok = self._moved_enough(born)
             born.confirmed = ok
             born.born_t = np.where(ok, t, math.nan)
-        return born
+        return S.concat(born)
 
     def _prune(self, tr: TrackTable, t: float) -> TrackTable:
         """Drop tracks unseen too long, and duplicates: two solid objects cannot have centres
@@ -616,12 +653,16 @@ class TrackerBatch:
         goes."""
         lc = self.p.lifecycle
         timeout = np.where(tr.confirmed, lc.confirmed_timeout_s, lc.tentative_timeout_s)
-        tr = tr.take(t - tr.last_t <= timeout)
+        alive = t - tr.last_t <= timeout
+        if not alive.all():
+            tr = tr.take(alive)
         if len(tr) < 2:
             return tr
         start, count = _blocks(tr.owner, self.n)
         _, ia, ib = block_pairs(start, count, start, count)
-        close = (ia < ib) & (norm(tr.x[ia, :2] - tr.x[ib, :2], axis=1) < lc.merge_distance_m)
+        pos = tr.x[:, :2]
+        close = (ia < ib) & (norm(pos.take(ia, axis=0) - pos.take(ib, axis=0), axis=1)
+                             < lc.merge_distance_m)
         if not close.any():
             return tr
         ia, ib = ia[close], ib[close]
@@ -652,33 +693,34 @@ class TrackerBatch:
                 add.append(objects.xy[s:s + cl.count[c]])
         self.accum.add(np.concatenate(add), t)
 
-    def _outputs(self, res: BatchResult, tr: TrackTable, ego: np.ndarray, local: np.ndarray,
-                 t: float) -> None:
-        """The published tracks of the stepped robots, into ``res``."""
+    def _outputs(self, tr: TrackTable, ego: np.ndarray, local: np.ndarray, t: float
+                 ) -> dict[str, np.ndarray]:
+        """The published tracks of the stepped robots: :class:`BatchResult`'s per-track
+        fields (none: no track is published)."""
         lc = self.p.lifecycle
-        live = tr.take(tr.confirmed & ~(t - tr.last_t > lc.output_max_coast_s))
+        live = (tr.confirmed & ~(t - tr.last_t > lc.output_max_coast_s)).nonzero()[0]
         if len(live) == 0:
-            return
-        e = ego[local[live.owner]]
+            return {}
+        owner, x, P = tr.owner[live], tr.x.take(live, axis=0), tr.P.take(live, axis=0)
+        e = ego.take(local[owner], axis=0)
         c, s = np.cos(e[:, 2]), np.sin(e[:, 2])
-        centre = live.x[:, :2].copy()
-        disc = live.is_disc
-        point = centre + live.closest_offset  # the nearest return ...
-        if disc.any():  # ... or the disc's point nearest the robot, from the filtered centre
-            u = centre[disc] - e[disc, :2]
-            h = np.hypot(u[:, 0], u[:, 1])
-            point[disc] = centre[disc] - self.p.sensor.robot_radius * u / np.maximum(
-                h, 1e-9)[:, None]
+        centre = x[:, :2].copy()
+        # The nearest return, or for a disc the disc's point nearest the robot, from the
+        # filtered centre (both computed for all: fewer operations than selecting).
+        u = centre - e[:, :2]
+        h = np.hypot(u[:, 0], u[:, 1])
+        on_disc = centre - self.p.sensor.robot_radius * u / np.maximum(h, 1e-9)[:, None]
+        point = np.where(tr.is_disc[live][:, None], on_disc,
+                         centre + tr.closest_offset.take(live, axis=0))
         rel = point - e[:, :2]
-        vel = live.x[:, 2:4].copy()
-        P = live.P
-        res.owner, res.id, res.point, res.centre, res.velocity = (
-            live.owner, live.id, point, centre, vel)
-        res.omega = live.x[:, 4].copy()
-        res.velocity_robot = columns(c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1])
-        res.range_m = np.hypot(rel[:, 0], rel[:, 1])
-        res.bearing_rad = wrap(np.arctan2(rel[:, 1], rel[:, 0]) - e[:, 2])
-        res.age_s = t - live.born_t
-        res.pos_std = np.sqrt(np.maximum(0.5 * (P[:, 0, 0] + P[:, 1, 1]), 0.0))
-        res.vel_std = np.sqrt(np.maximum(0.5 * (P[:, 2, 2] + P[:, 3, 3]), 0.0))
-        res.coasting = live.last_t != t
+        vel = x[:, 2:4].copy()
+        return {"owner": owner, "id": tr.id[live], "point": point, "centre": centre,
+                "velocity": vel, "omega": x[:, 4].copy(),
+                "velocity_robot": columns(c * vel[:, 0] + s * vel[:, 1],
+                                          -s * vel[:, 0] + c * vel[:, 1]),
+                "range_m": np.hypot(rel[:, 0], rel[:, 1]),
+                "bearing_rad": wrap(np.arctan2(rel[:, 1], rel[:, 0]) - e[:, 2]),
+                "age_s": t - tr.born_t[live],
+                "pos_std": np.sqrt(np.maximum(0.5 * (P[:, 0, 0] + P[:, 1, 1]), 0.0)),
+                "vel_std": np.sqrt(np.maximum(0.5 * (P[:, 2, 2] + P[:, 3, 3]), 0.0)),
+                "coasting": tr.last_t[live] != t}

@@ -21,6 +21,8 @@ import numpy as np
 from giant_tracker.params import EgoParams, SensorModel
 from giant_tracker.vec import columns
 
+_EYE3 = np.eye(3)
+
 
 def wrap(a: float | np.ndarray) -> float | np.ndarray:
     """Angle(s) wrapped to [-pi, pi)."""
@@ -72,72 +74,81 @@ class EgoBatch:
         n = len(rows)
         z = np.array(pose, dtype=float).reshape(n, 3)
         z[:, 2] = wrap(z[:, 2])
-        tw = np.where(has_twist[:, None], twist, 0.0)
+        all_twist = bool(has_twist.all())
+        tw = np.asarray(twist, dtype=float) if all_twist else np.where(has_twist[:, None],
+                                                                        twist, 0.0)
         why = [""] * n
         dt = t - self.t[rows]
         fresh = np.isnan(dt)
         jumped = ~fresh & ((dt < 0.0) | (dt > self.p.max_gap_s))
         for k in jumped.nonzero()[0].tolist():
             why[k] = f"time jumped by {dt[k]:+.2f} s (max gap {self.p.max_gap_s} s)"
-        run = (~fresh & ~jumped).nonzero()[0]
         start = fresh | jumped
+        run = (~start).nonzero()[0]
+        # Every robot running (none starting or restarting) is the usual step: the selections
+        # below are then skipped (the same numbers, fewer array operations).
+        every = len(run) == n
         keep_twist = has_twist.copy()
         if len(run):
-            r = rows[run]
-            x, d, v, w = self.x[r], dt[run], tw[run, 0], tw[run, 1]
+            r = rows if every else rows[run]
+            x = self.x[r]
+            d, v, w = (dt, tw[:, 0], tw[:, 1]) if every else (dt[run], tw[run, 0], tw[run, 1])
             th = x[:, 2] + 0.5 * w * d
             c, s = np.cos(th), np.sin(th)
+            vd = v * d
+            vdc, vds = vd * c, vd * s
             xp = np.empty_like(x)
-            xp[:, 0] = x[:, 0] + v * d * c
-            xp[:, 1] = x[:, 1] + v * d * s
+            xp[:, 0] = x[:, 0] + vdc
+            xp[:, 1] = x[:, 1] + vds
             xp[:, 2] = x[:, 2] + w * d
             k = len(run)
-            F = np.repeat(np.eye(3)[None], k, axis=0)
-            F[:, 0, 2], F[:, 1, 2] = -v * d * s, v * d * c
+            F = _EYE3[None].repeat(k, axis=0)
+            F[:, 0, 2], F[:, 1, 2] = -vds, vdc
             G = np.zeros((k, 3, 2))
             G[:, 0, 0], G[:, 1, 0], G[:, 2, 1] = d * c, d * s, d
-            # No twist: fall back to trusting the pose.
-            with np.errstate(over="ignore", invalid="ignore"):  # an absurd twist: checked below
-                Q = np.where(has_twist[run, None, None], G @ self._V @ G.transpose(0, 2, 1),
-                             self._R * 4.0)
+            # An absurd twist gives non-finite rows: they are restarted below.
+            with np.errstate(over="ignore", invalid="ignore"):
+                Q = G @ self._V @ G.transpose(0, 2, 1)
+                if not all_twist:  # no twist: fall back to trusting the pose
+                    Q = np.where(has_twist[run, None, None], Q, self._R * 4.0)
                 Pp = F @ self.P[r] @ F.transpose(0, 2, 1) + Q
-            finite = np.isfinite(Pp).all(axis=(1, 2)) & np.isfinite(xp).all(axis=1)
-            with np.errstate(invalid="ignore"):     # non-finite rows: restarted below
-                nu = z[run] - xp
+                finite = np.isfinite(Pp).all(axis=(1, 2)) & np.isfinite(xp).all(axis=1)
+                nu = (z if every else z[run]) - xp
                 nu[:, 2] = wrap(nu[:, 2])
                 step = np.hypot(nu[:, 0], nu[:, 1])
-            for j in (~finite).nonzero()[0].tolist():
-                why[run[j]] = (f"odometry twist (v {v[j]:.3g} m/s, w {w[j]:.3g} rad/s) over "
-                               f"{d[j]:.3g} s gives a non-finite prediction")
-                keep_twist[run[j]] = False
-            with np.errstate(invalid="ignore"):
                 leap = finite & ((step > self.p.jump_m) | (np.abs(nu[:, 2]) > self.p.jump_rad))
-            for j in leap.nonzero()[0].tolist():
-                why[run[j]] = (f"odometry jumped by {step[j]:.2f} m / {nu[j, 2]:+.2f} rad "
-                               f"(limits {self.p.jump_m} m, {self.p.jump_rad} rad)")
-            start[run] = ~finite | leap
             ok = finite & ~leap
-            go, r_ok = run[ok], r[ok]
-            self.t[r_ok] = t
+            if not ok.all():
+                for j in (~finite).nonzero()[0].tolist():
+                    why[run[j]] = (f"odometry twist (v {v[j]:.3g} m/s, w {w[j]:.3g} rad/s) "
+                                   f"over {d[j]:.3g} s gives a non-finite prediction")
+                    keep_twist[run[j]] = False
+                for j in leap.nonzero()[0].tolist():
+                    why[run[j]] = (f"odometry jumped by {step[j]:.2f} m / {nu[j, 2]:+.2f} rad "
+                                   f"(limits {self.p.jump_m} m, {self.p.jump_rad} rad)")
+                start[run] = ~ok
+                run, r, xp, Pp, nu = run[ok], r[ok], xp[ok], Pp[ok], nu[ok]
+            self.t[r] = t
             if not self.p.filter:
-                self.x[r_ok] = z[go]
-                self.P[r_ok] = self._R
-            elif len(go):
-                R, Ppo, nuo = self._R, Pp[ok], nu[ok]
-                K = Ppo @ np.linalg.inv(Ppo + R)
-                xn = xp[ok] + (K @ nuo[:, :, None])[:, :, 0]
+                self.x[r] = z[run]
+                self.P[r] = self._R
+            elif len(run):
+                R = self._R
+                K = Pp @ np.linalg.inv(Pp + R)
+                xn = xp + (K @ nu[:, :, None])[:, :, 0]
                 xn[:, 2] = wrap(xn[:, 2])
-                self.x[r_ok] = xn
-                ikh = np.eye(3) - K
-                self.P[r_ok] = ikh @ Ppo @ ikh.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
-        rs = rows[start]
-        self.x[rs] = z[start]
-        self.P[rs] = self._R
-        self.t[rs] = t
-        v = np.where(keep_twist, tw[:, 0], 0.0)
+                self.x[r] = xn
+                ikh = _EYE3 - K
+                self.P[r] = ikh @ Pp @ ikh.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
+        if start.any():
+            rs = rows[start]
+            self.x[rs] = z[start]
+            self.P[rs] = self._R
+            self.t[rs] = t
+        v = tw[:, 0] if keep_twist.all() else np.where(keep_twist, tw[:, 0], 0.0)
         th = self.x[rows, 2]
         self.velocity[rows] = columns(v * np.cos(th), v * np.sin(th))
-        return self.x[rows].copy(), self.P[rows].copy(), why
+        return self.x[rows], self.P[rows], why
 
 
 class EgoFilter:

@@ -43,11 +43,32 @@ def model(p: KalmanParams, dt: float) -> IMMModel:
     return IMMModel(Q, trans, p.omega_max)
 
 
+def _mode_sum(a: np.ndarray) -> np.ndarray:
+    """Sum over the modes (axis 1) of per-mode terms, added in turn as the
+    ``np.einsum`` contractions of the IMM equations add them: with two modes, einsum's
+    generic loop costs several times the arithmetic."""
+    out = a[:, 0]
+    for m in range(1, a.shape[1]):
+        out = out + a[:, m]
+    return out
+
+
+def _outer(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The outer products ``a[..., :, None] * b[..., None, :]`` (T, ..., 5, 5) of two
+    (T, ..., 5) stacks, computed with the track axis innermost and returned as a view in
+    the usual order: with the state axes innermost, numpy's loop would run five elements
+    at a time."""
+    nd = a.ndim
+    lead = (*range(1, nd), 0)
+    at, bt = a.transpose(lead).copy(), b.transpose(lead).copy()   # (..., 5, T)
+    return (at[..., :, None, :] * bt[..., None, :, :]).transpose(nd, *range(nd))
+
+
 def combine(xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Moment-matched single Gaussian (T, 5), (T, 5, 5) of the mode mixture."""
-    x = np.einsum("tm,tmi->ti", mu, xm)
+    x = _mode_sum(mu[:, :, None] * xm)
     d = xm - x[:, None, :]
-    P = np.einsum("tm,tmij->tij", mu, Pm + d[..., :, None] * d[..., None, :])
+    P = _mode_sum(mu[:, :, None, None] * (Pm + _outer(d, d)))
     return x, P
 
 
@@ -59,12 +80,12 @@ def predict(xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, dt: float, m: IMMMod
         return xm, Pm, mu
     c = mu @ m.trans                                   # (T, M) predicted mode probabilities
     w = mu[:, :, None] * m.trans[None] / np.maximum(c[:, None, :], 1e-300)  # w[t, i, j]
-    x0 = np.einsum("tij,tik->tjk", w, xm)
-    d = xm[:, :, None, :] - x0[:, None, :, :]          # (T, i, j, 5)
-    P0 = np.einsum("tij,tikl->tjkl", w, Pm) + np.einsum("tij,tijk,tijl->tjkl", w, d, d)
-    Q = np.concatenate([m.Q] * t)  # (T * M, 5, 5): each track's modes in turn
-    xp, Pp = kalman.predict(x0.reshape(-1, NX), P0.reshape(-1, NX, NX), dt, Q, m.omega_max)
-    return xp.reshape(t, nm, NX), Pp.reshape(t, nm, NX, NX), c
+    x0 = _mode_sum(w[..., None] * xm[:, :, None, :])   # (T, j, 5): mode j's mixed start
+    d = xm[:, :, None, :] - x0[:, None, :, :]           # (T, i, j, 5)
+    wd = w[..., None] * d
+    P0 = _mode_sum(w[..., None, None] * Pm[:, :, None]) + _mode_sum(_outer(wd, d))
+    xp, Pp = kalman.predict(x0, P0, dt, m.Q, m.omega_max)
+    return xp, Pp, c
 
 
 def update(xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, z: np.ndarray, R: np.ndarray
@@ -74,14 +95,13 @@ def update(xm: np.ndarray, Pm: np.ndarray, mu: np.ndarray, z: np.ndarray, R: np.
     k, nm = mu.shape
     if k == 0:
         return xm, Pm, mu
-    zz = np.repeat(z, nm, axis=0)
-    RR = np.repeat(R, nm, axis=0)
+    zz = z.repeat(nm, axis=0)
+    RR = R.repeat(nm, axis=0)
     xf, Pf = xm.reshape(-1, NX), Pm.reshape(-1, NX, NX)
     S = Pf[:, :2, :2] + RR
     nu = zz - xf[:, :2]
-    Si = kalman.inv2(S)
-    d2 = np.einsum("ki,kij,kj->k", nu, Si, nu)
-    det = S[:, 0, 0] * S[:, 1, 1] - S[:, 0, 1] * S[:, 1, 0]
+    Si, det = kalman.inv2_det(S)
+    d2 = kalman.quad2(nu, Si)
     loglik = (-0.5 * d2 - 0.5 * np.log(np.maximum(det, 1e-300))).reshape(k, nm)
     loglik -= loglik.max(axis=1, keepdims=True)
     post = mu * np.exp(loglik)
@@ -94,6 +114,6 @@ def initial(x: np.ndarray, P: np.ndarray, nm: int = 2
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Every mode starts from the same (x, P), with equal probability."""
     k = len(x)
-    xm = np.repeat(x[:, None], nm, axis=1)
-    Pm = np.repeat(P[:, None], nm, axis=1)
+    xm = x[:, None].repeat(nm, axis=1)
+    Pm = P[:, None].repeat(nm, axis=1)
     return xm, Pm, np.full((k, nm), 1.0 / nm)

@@ -28,21 +28,22 @@ def _turn_terms(w: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
     a = w * dt
     small = np.abs(a) < 1e-4
     s, c = np.sin(a), np.cos(a)
+    one_c, ww = 1.0 - c, w * w
     n_small = int(np.count_nonzero(small))
     # Each entry takes one of the two formulas; when all take the same one, only it is
     # evaluated (the same numbers, a third of the array operations).
     if n_small == 0:
-        return s, c, s / w, (1.0 - c) / w, (dt * c * w - s) / (w * w), \
-            (dt * s * w - (1.0 - c)) / (w * w)
-    series = (dt - w * w * dt ** 3 / 6.0, w * dt * dt / 2.0, -w * dt ** 3 / 3.0,
-              dt * dt / 2.0 - w * w * dt ** 4 / 8.0)
+        return s, c, s / w, one_c / w, (dt * c * w - s) / ww, (dt * s * w - one_c) / ww
+    series = (dt - ww * dt ** 3 / 6.0, a * dt / 2.0, -w * dt ** 3 / 3.0,
+              dt * dt / 2.0 - ww * dt ** 4 / 8.0)
     if n_small == len(w):
         return (s, c, *series)
     ws = np.where(small, 1.0, w)
+    ws2 = ws * ws
     f = np.where(small, series[0], s / ws)
-    g = np.where(small, series[1], (1.0 - c) / ws)
-    df = np.where(small, series[2], (dt * c * ws - s) / (ws * ws))
-    dg = np.where(small, series[3], (dt * s * ws - (1.0 - c)) / (ws * ws))
+    g = np.where(small, series[1], one_c / ws)
+    df = np.where(small, series[2], (dt * c * ws - s) / ws2)
+    dg = np.where(small, series[3], (dt * s * ws - one_c) / ws2)
     return s, c, f, g, df, dg
 
 
@@ -79,33 +80,41 @@ def process_noise(dt: float, accel_sigma: float, omega_accel_sigma: float) -> np
 
 def predict(x: np.ndarray, P: np.ndarray, dt: float, Q: np.ndarray, omega_max: float
             ) -> tuple[np.ndarray, np.ndarray]:
-    """Propagate K states and covariances by ``dt`` with process noise Q ((5, 5) or
-    (K, 5, 5)); the turn rate is clipped to +-omega_max."""
+    """Propagate states (..., 5) and covariances (..., 5, 5) by ``dt`` with process noise Q
+    (broadcast against P: (5, 5), or e.g. (modes, 5, 5) for (tracks, modes, ...) states);
+    the turn rate is clipped to +-omega_max."""
     if len(x) == 0 or dt <= 0.0:
         return x, P
-    xp, F = transition(x, dt)
+    xp, F = transition(x.reshape(-1, NX), dt)
     xp[:, 4] = clip(xp[:, 4], -omega_max, omega_max)
-    Pp = F @ P @ F.transpose(0, 2, 1) + Q
-    return xp, Pp
+    FP = F @ P.reshape(-1, NX, NX)
+    Pp = (FP @ F.transpose(0, 2, 1)).reshape(P.shape) + Q
+    return xp.reshape(x.shape), Pp
 
 
 def inv2(S: np.ndarray) -> np.ndarray:
     """Inverse of a stack of 2x2 matrices (..., 2, 2), closed form."""
+    return inv2_det(S)[0]
+
+
+def inv2_det(S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses (..., 2, 2) and determinants (...) of a stack of 2x2 matrices."""
     a, b, c, d = S[..., 0, 0], S[..., 0, 1], S[..., 1, 0], S[..., 1, 1]
     det = a * d - b * c
     out = np.empty_like(S)
     out[..., 0, 0], out[..., 0, 1] = d / det, -b / det
     out[..., 1, 0], out[..., 1, 1] = -c / det, a / det
-    return out
+    return out, det
 
 
-def mahalanobis2(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """Squared Mahalanobis distances (K,) of measurements z (K, 2) with covariances
-    R (K, 2, 2) from the predicted positions of tracks x (K, 5), P (K, 5, 5), pair by pair
-    (the pairs of all tracks and clusters of several robots, each robot's among its own)."""
-    nu = z - x[:, :2]
-    Si = inv2(P[:, :2, :2] + R)
-    return np.einsum("ki,kij,kj->k", nu, Si, nu)
+def quad2(nu: np.ndarray, A: np.ndarray) -> np.ndarray:
+    """nu_k' A_k nu_k (K,) of 2-vectors nu (K, 2) and 2x2 matrices A (K, 2, 2) -- with A the
+    inverse innovation covariance, the squared Mahalanobis distance of an innovation nu.
+    The terms are summed in the order ``np.einsum("ki,kij,kj->k", ...)`` sums them, without
+    the cost of einsum's generic loop."""
+    n0, n1 = nu[:, 0], nu[:, 1]
+    return (n0 * A[:, 0, 0] * n0 + n0 * A[:, 0, 1] * n1 + n1 * A[:, 1, 0] * n0
+            + n1 * A[:, 1, 1] * n1)
 
 
 def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
@@ -119,9 +128,10 @@ def update(x: np.ndarray, P: np.ndarray, z: np.ndarray, R: np.ndarray,
     if S_inv is None:
         S_inv = inv2(P[:, :2, :2] + R)
     K = P[:, :, :2] @ S_inv
-    xn = x + np.einsum("kij,kj->ki", K, z - x[:, :2])
+    nu = z - x[:, :2]
+    xn = x + (K[:, :, 0] * nu[:, 0, None] + K[:, :, 1] * nu[:, 1, None])
     # I - K H: H picks x and y, so K H is K in the first two columns and zeros elsewhere.
-    IKH = np.repeat(_EYE[None], len(x), axis=0)
+    IKH = _EYE[None].repeat(len(x), axis=0)
     IKH[:, :, :2] -= K
     Pn = IKH @ P @ IKH.transpose(0, 2, 1) + K @ R @ K.transpose(0, 2, 1)
     return xn, 0.5 * (Pn + Pn.transpose(0, 2, 1))

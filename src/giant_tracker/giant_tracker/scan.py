@@ -111,10 +111,12 @@ class ScanPoints:
 
     def take(self, idx: np.ndarray) -> ScanPoints:
         """The points ``idx`` (an index or mask array), in that order."""
-        origin = self.origin if self.origin.ndim == 1 else self.origin[idx]
-        robot = None if self.robot is None else self.robot[idx]
-        return ScanPoints(self.xy[idx], self.beam[idx], self.rng[idx], self.dir[idx], origin,
-                          robot)
+        if idx.dtype == bool:
+            idx = idx.nonzero()[0]
+        origin = self.origin if self.origin.ndim == 1 else self.origin.take(idx, axis=0)
+        robot = None if self.robot is None else self.robot.take(idx)
+        return ScanPoints(self.xy.take(idx, axis=0), self.beam.take(idx), self.rng.take(idx),
+                          self.dir.take(idx, axis=0), origin, robot)
 
     def robots(self) -> np.ndarray:
         """(M,) each point's scan row (zeros for a single scan)."""
@@ -151,9 +153,9 @@ def scan_to_world(scan: Scan, pose: np.ndarray, max_range_m: float = 0.0,
         origin, robot = np.asarray(pose[:2], dtype=float), None
     else:
         robot, beam = keep.nonzero()
-        rng = scan.ranges[robot, beam]
+        rng = scan.ranges[keep]  # row by row, as nonzero lists them
         pose = np.asarray(pose, dtype=float)
-        ang = pose[robot, 2] + scan.angle_min + scan.angle_increment * beam
-        origin = pose[robot, :2]
+        ang = pose[:, 2].take(robot) + scan.angle_min + scan.angle_increment * beam
+        origin = pose[:, :2].take(robot, axis=0)
     d = columns(np.cos(ang), np.sin(ang))
     return ScanPoints(origin + rng[:, None] * d, beam, rng, d, origin, robot)

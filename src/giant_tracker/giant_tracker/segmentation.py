@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from giant_tracker.scan import ScanPoints
-from giant_tracker.vec import clip, columns, diff1, norm
+from giant_tracker.vec import clip, columns, diff1, norm, run_lengths
 
 
 def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
@@ -48,22 +48,23 @@ def segment(pts: ScanPoints, n_beams: int, full_circle: bool, gap_m: float,
     # Per robot block [first, end): its first and last runs merge across beam 0.
     first = np.ones(len(starts), dtype=bool)
     first[1:] = rob[starts[1:]] != rob[starts[:-1]]
-    block = np.cumsum(first) - 1
+    block = first.cumsum() - 1
     a = starts[first]
-    end = np.append(a[1:], m)
-    last_start = starts[np.append(first[1:], True)]
+    end = np.concatenate((a[1:], [m]))
+    is_last = np.concatenate((first[1:], [True]))  # the last run of its robot's block
+    last_start = starts[is_last]
     lo, hi = a, end - 1
-    wrap = norm(pts.xy[hi] - pts.xy[lo], axis=1)
+    wrap = norm(pts.xy.take(hi, axis=0) - pts.xy.take(lo, axis=0), axis=1)
     merge = ((last_start > a) & (pts.beam[lo] == 0) & (pts.beam[hi] == n_beams - 1)
              & (wrap <= gap_m + gap_range_frac * np.minimum(pts.rng[hi], pts.rng[lo])))
     if not merge.any():
         return pts, starts, order
     shift = np.where(merge, end - last_start, 0)
     length = end - a
-    a_p, s_p, n_p = (np.repeat(v, length) for v in (a, shift, length))
+    a_p, s_p, n_p = a.repeat(length), shift.repeat(length), length.repeat(length)
     order = a_p + (order - a_p - s_p) % n_p
     pts = pts.take(order)
-    last = np.append(first[1:], True) & ~first
+    last = is_last & ~first
     moved = merge[block]
     starts = (starts + np.where(moved & ~first, shift[block], 0))[~(moved & last)]
     return pts, starts, order
@@ -99,10 +100,11 @@ class Clusters:
 
     def select(self, keep: np.ndarray) -> Clusters:
         """The clusters where ``keep`` is true (start indices still refer to the same points)."""
-        return Clusters(self.starts[keep], self.count[keep], self.centroid[keep],
-                        self.centre[keep], self.closest[keep], self.extent[keep],
-                        self.rng[keep], self.bearing[keep], self.bearing_std[keep],
-                        self.is_disc[keep], self.disc_misfit[keep])
+        k = keep.nonzero()[0]
+        return Clusters(self.starts.take(k), self.count.take(k), self.centroid.take(k, axis=0),
+                        self.centre.take(k, axis=0), self.closest.take(k, axis=0),
+                        self.extent.take(k), self.rng.take(k), self.bearing.take(k, axis=0),
+                        self.bearing_std.take(k), self.is_disc.take(k), self.disc_misfit.take(k))
 
 
 def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
@@ -133,17 +135,19 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         z2, z1 = np.zeros((0, 2)), np.zeros(0)
         return Clusters(starts, np.zeros(0, dtype=np.int64), z2, z2, z2, z1, z1, z2, z1,
                         np.zeros(0, dtype=bool), z1)
-    count = diff1(np.append(starts, m))
-    origin = pts.origin if pts.origin.ndim == 1 else pts.origin[starts]  # each cluster's sensor
+    count = run_lengths(starts, m)
+    # Each cluster's sensor position.
+    origin = pts.origin if pts.origin.ndim == 1 else pts.origin.take(starts, axis=0)
     centroid = np.add.reduceat(pts.xy, starts, axis=0) / count[:, None]
     lo_xy = np.minimum.reduceat(pts.xy, starts, axis=0)
     hi_xy = np.maximum.reduceat(pts.xy, starts, axis=0)
     extent = norm(hi_xy - lo_xy, axis=1)
-    label = np.repeat(np.arange(len(starts)), count)
+    label = np.arange(len(starts)).repeat(count)
     rmin = np.minimum.reduceat(pts.rng, starts)
     # The first return of each cluster at its minimum range.
     index = np.arange(m)
-    closest = pts.xy[np.minimum.reduceat(np.where(pts.rng == rmin[label], index, m), starts)]
+    closest = pts.xy.take(np.minimum.reduceat(np.where(pts.rng == rmin[label], index, m), starts),
+                          axis=0)
 
     def centroid_bearing_std() -> np.ndarray:
         """A centroid's bearing uncertainty: the beam spacing or the cluster's angular size."""
@@ -151,30 +155,32 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         return np.maximum(increment, extent / cdist) / math.sqrt(12.0)
 
     centre = centroid
-    is_disc = np.zeros(len(starts), dtype=bool)
-    misfit = np.zeros(len(starts))
     if disc_radius <= 0.0 or increment <= 0.0:
         bearing_std = centroid_bearing_std()
+        is_disc = np.zeros(len(starts), dtype=bool)
+        misfit = np.zeros(len(starts))
     else:
         r = disc_radius
-        th_first = np.arctan2(pts.dir[starts, 1], pts.dir[starts, 0])
+        dir_first = pts.dir.take(starts, axis=0)
+        th_first = np.arctan2(dir_first[:, 1], dir_first[:, 0])
         off = (index - starts[label]) * increment  # beam angle - first beam's angle
         span = (count - 1) * increment
         dc0 = np.add.reduceat(pts.rng, starts) / count + 0.785 * r
         alpha = np.arcsin(clip(r / dc0, 0.0, 1.0))
-        lo, hi = span - alpha, alpha.copy()  # every hit beam lies within the silhouette
+        lo, hi = span - alpha, alpha  # every hit beam lies within the silhouette
         if ranges is not None and len(ranges):
             n = ranges.shape[-1]
             # Several robots' scans: each cluster looks at its own robot's row.
             rob_c = None if ranges.ndim == 1 else pts.robots()[starts]
             b_first = pts.beam[starts]
             b_last = pts.beam[starts + count - 1]
-            margin = 0.05 + 2.0 * sigma_frac * dc0
+            beyond = dc0 + (0.05 + 2.0 * sigma_frac * dc0)  # a return further than the disc
             with np.errstate(invalid="ignore"):
-                for nb, exists, side in ((b_first - 1, full_circle | (b_first > 0), -1),
-                                         (b_last + 1, full_circle | (b_last < n - 1), 1)):
+                for nb, side in ((b_first - 1, -1), (b_last + 1, 1)):
                     rn = ranges[nb % n] if rob_c is None else ranges[rob_c, nb % n]
-                    went_past = exists & ((rn >= no_return) | (rn > dc0 + margin))
+                    went_past = (rn >= no_return) | (rn > beyond)
+                    if not full_circle:  # the neighbouring beam must exist
+                        went_past &= (b_first > 0) if side < 0 else (b_last < n - 1)
                     if side < 0:
                         lo = np.where(went_past, np.maximum(lo, alpha - increment), lo)
                     else:
@@ -196,7 +202,7 @@ def cluster_features(pts: ScanPoints, starts: np.ndarray, disc_radius: float,
         else:
             centre = np.where(is_disc[:, None], disc, centroid)
             bearing_std = np.where(is_disc, bearing_std, centroid_bearing_std())
-        resid = norm(pts.xy - disc[label], axis=1) - r
+        resid = norm(pts.xy - disc.take(label, axis=0), axis=1) - r
         sig2 = (sigma_frac * pts.rng) ** 2 + 0.03 ** 2
         misfit = np.add.reduceat(resid * resid / sig2, starts) / count
     crel = centre - origin
@@ -224,11 +230,11 @@ def split_by_tracks(xy: np.ndarray, starts: np.ndarray, centres: np.ndarray, rad
     m = len(xy)
     if len(centres) < 2 or m < 2:
         return starts
-    ends = np.append(starts[1:], m) - 1
-    wide = norm(xy[ends] - xy[starts], axis=1) > min_width
+    ends = np.concatenate((starts[1:], [m])) - 1
+    wide = norm(xy.take(ends, axis=0) - xy.take(starts, axis=0), axis=1) > min_width
     if not wide.any():
         return starts
-    in_wide = np.repeat(wide, diff1(np.append(starts, m)))
+    in_wide = wide.repeat(run_lengths(starts, m))
     owner = _nearest_surface(xy, in_wide, centres, radius, reach, robot, centre_robot)
     if m >= 3:  # a lone return between two of one owner belongs to that owner
         lone = (owner[1:-1] != owner[:-2]) & (owner[:-2] == owner[2:])
@@ -268,13 +274,13 @@ def _nearest_surface(xy: np.ndarray, in_wide: np.ndarray, centres: np.ndarray, r
     if len(idx) == 0:
         return owner
     k = cnt[rp]
-    first = np.cumsum(k) - k
+    first = k.cumsum() - k
     pos = np.arange(int(k.sum()))
-    pi = np.repeat(idx, k)
-    cj = np.repeat(lo[rp], k) + pos - np.repeat(first, k)
-    d = np.abs(norm(xy[pi] - centres[cj], axis=1) - radius)
+    pi = idx.repeat(k)
+    cj = lo[rp].repeat(k) + pos - first.repeat(k)
+    d = np.abs(norm(xy.take(pi, axis=0) - centres.take(cj, axis=0), axis=1) - radius)
     best = np.minimum.reduceat(d, first)
     # The first centre at the minimum, as argmin over the robot's centres in order.
-    arg = cj[np.minimum.reduceat(np.where(d == np.repeat(best, k), pos, len(pos)), first)]
+    arg = cj[np.minimum.reduceat(np.where(d == best.repeat(k), pos, len(pos)), first)]
     owner[idx] = np.where(best < reach, arg, -1)
     return owner
