@@ -66,6 +66,9 @@ def test_drl_nav_recipe_is_the_one_its_model_was_trained_with():
     assert recipe["env"].pop("neighbours") == "range" and "neighbours" not in trained["env"]
     assert recipe["reward"].pop("static") == 0.0 and "static" not in trained["reward"]
     recipe["reward"].pop("static_margin")
+    assert recipe["env"].pop("curriculum") == "uniform" and "curriculum" not in trained["env"]
+    recipe["env"].pop("curriculum_floor")
+    recipe["env"].pop("curriculum_horizon")
     trained["env"]["scenarios"] = list(trained["env"]["scenarios"])
     recipe["env"]["scenarios"] = list(recipe["env"]["scenarios"])
     assert recipe == trained

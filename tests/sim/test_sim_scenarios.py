@@ -62,7 +62,7 @@ def test_layout_specifics():
     r = load_scenario("random")
     assert len(r.geometry.discs) == 8
     room = load_scenario("room")
-    assert len(room.geometry.segments) == 4 + 10
+    assert len(room.geometry.segments) == 4 + 4 * 10      # inner walls: rectangles
     d = load_scenario("doorway")
     assert np.all(d.starts[:, 1] < 0) and np.all(d.goals[:, 1] > 0)
     xmin, ymin, xmax, ymax = d.geometry.bounds

@@ -44,6 +44,18 @@ class StaticGeometry:
         """Add zero-thickness walls (S, 4)."""
         self.segments = np.vstack([self.segments, np.asarray(segs, dtype=float).reshape(-1, 4)])
 
+    def add_walls(self, segs: np.ndarray, thickness: float) -> None:
+        """Add walls (S, 4) of ``thickness`` metres: each is the filled rectangle around its
+        centre line (``wall_rectangles``), its outline the contact and LiDAR surface; 0 adds
+        them as zero-thickness segments."""
+        if thickness < 0 or not np.isfinite(thickness):
+            raise ValueError(f"wall thickness must be a finite value >= 0, got {thickness!r}")
+        if thickness == 0:
+            self.add_segments(segs)
+            return
+        for rect in wall_rectangles(segs, thickness):
+            self.add_polygon(rect)
+
     def add_discs(self, discs: np.ndarray) -> None:
         """Add round obstacles (D, 3)."""
         self.discs = np.vstack([self.discs, np.asarray(discs, dtype=float).reshape(-1, 3)])
@@ -59,6 +71,26 @@ def polygon_edges(vertices: np.ndarray) -> np.ndarray:
     """Closed boundary of a polygon as (K, 4) segments."""
     v = np.asarray(vertices, dtype=float).reshape(-1, 2)
     return np.hstack([v, np.roll(v, -1, axis=0)])
+
+
+def wall_rectangles(segments: np.ndarray, thickness: float) -> list[np.ndarray]:
+    """Each centre line (S, 4) as the CCW rectangle (4, 2) ``thickness`` wide around it.
+
+    Why walls have a thickness: a zero-thickness wall seen end-on has no width, so no LiDAR
+    beam returns from its end; a robot standing in a doorway sees nothing of the jambs
+    beside it, and one heading at a free-standing wall's end sees nothing ahead. A real wall
+    shows its end face. The rectangle does not reach past the line's ends, so a door keeps
+    the width between its two walls' ends.
+    """
+    out = []
+    for x1, y1, x2, y2 in np.asarray(segments, dtype=float).reshape(-1, 4):
+        a, b = np.array([x1, y1]), np.array([x2, y2])
+        length = float(np.hypot(*(b - a)))
+        if length <= 1e-12:
+            raise ValueError(f"a wall needs two distinct ends, got ({x1}, {y1}) twice")
+        n = np.array([-(b - a)[1], (b - a)[0]]) / length * (thickness / 2.0)
+        out.append(np.array([a - n, b - n, b + n, a + n]))
+    return out
 
 
 def box_walls(xmin: float, ymin: float, xmax: float, ymax: float) -> np.ndarray:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from giant_common.geometry import StaticGeometry, box_walls, clearance
+from giant_common.geometry import StaticGeometry, box_walls, clearance, wall_rectangles
 from giant_common.robot import shared_params
 
 from giant_common.config import ConfigError, config_dir, load_yaml
@@ -56,6 +56,11 @@ class Scenario:
 Layout = tuple[StaticGeometry, np.ndarray, np.ndarray]
 SEP = 0.2      # extra gap (m) between generated robots, beyond touching
 CLEAR = 0.15   # extra gap (m) between generated robots and static geometry
+WALL_THICKNESS = 0.1
+"""m: the walls a generator places inside its area (door walls, a room's walls). A thin
+interior wall; a zero-thickness wall would have an end no LiDAR beam can return from
+(``giant_common.geometry.wall_rectangles``). The outer walls of an area stay lines: they are
+seen from inside only and have no free end."""
 
 
 def _face(frm: np.ndarray, to: np.ndarray) -> np.ndarray:
@@ -154,18 +159,20 @@ def gen_plus(size: float, n: int, rng: np.random.Generator, radius: float, *,
 
 def gen_doorway(size: float, n: int, rng: np.random.Generator, radius: float, *,
                 room_depth_frac: float = 0.4, door_width: float = 0.8,
-                door_clearance: float = 1.0) -> Layout:
+                door_clearance: float = 1.0, wall_thickness: float = WALL_THICKNESS) -> Layout:
     """A ``size`` x 0.4 ``size`` room whose only exit is a door twice the robot diameter wide.
 
     Goals lie at least ``door_clearance`` from the door's centre: a robot parked on a goal
     just outside the door (0.4 m away, say) would seal the only exit, and every robot still
     in the room would be stuck by the layout, whatever its policy (3 of the 20 doorway_eval
     episodes with 5 robots had a goal within 1 m of the door before this rule).
+    The wall with the door is ``wall_thickness`` thick; ``door_width`` is the gap between
+    its two jambs.
     """
     h, D, dw = size / 2, room_depth_frac * size, door_width / 2
     geom = StaticGeometry(bounds=(-h, -D, h, D))
     geom.add_segments(box_walls(-h, -D, h, D))
-    geom.add_segments(np.array([[-h, 0.0, -dw, 0.0], [dw, 0.0, h, 0.0]]))
+    geom.add_walls(np.array([[-h, 0.0, -dw, 0.0], [dw, 0.0, h, 0.0]]), wall_thickness)
     starts = _sample_points(n, lambda k: np.column_stack(
         [rng.uniform(-h, h, k), rng.uniform(-D, 0.0, k)]), geom, rng, radius, "starts")
 
@@ -179,8 +186,9 @@ def gen_doorway(size: float, n: int, rng: np.random.Generator, radius: float, *,
 
 def gen_room(size: float, n: int, rng: np.random.Generator, radius: float, *,
              walls: int = 10, wall_length: tuple[float, float] = (1.0, 3.0),
-             min_travel_frac: float = 0.3) -> Layout:
-    """A walled square with ``walls`` randomly placed straight walls inside."""
+             min_travel_frac: float = 0.3, wall_thickness: float = WALL_THICKNESS) -> Layout:
+    """A walled square with ``walls`` randomly placed straight walls, ``wall_thickness``
+    thick, inside (a wall reaching the outer wall is cut there)."""
     h, s = size / 2, size / 10.0
     for _ in range(50):
         geom = StaticGeometry(bounds=(-h, -h, h, h))
@@ -189,7 +197,12 @@ def gen_room(size: float, n: int, rng: np.random.Generator, radius: float, *,
         ang = rng.uniform(0, math.pi, walls)
         ln = rng.uniform(wall_length[0] * s, wall_length[1] * s, walls) / 2
         e = np.column_stack([np.cos(ang), np.sin(ang)]) * ln[:, None]
-        geom.add_segments(np.clip(np.hstack([c - e, c + e]), -h, h))
+        lines = np.clip(np.hstack([c - e, c + e]), -h, h)
+        if wall_thickness > 0:
+            for rect in wall_rectangles(lines, wall_thickness):
+                geom.add_polygon(np.clip(rect, -h, h))
+        else:
+            geom.add_segments(lines)
         try:
             def sampler(k: int) -> np.ndarray:
                 return rng.uniform(-h + radius, h - radius, (k, 2))

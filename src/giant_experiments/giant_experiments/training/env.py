@@ -52,6 +52,18 @@ from giant_experiments.training.tasks import (
 )
 
 CAPACITY_SEGMENTS, CAPACITY_DISCS = 40, 16
+"""Static objects every world's padded arrays hold at least (more if a training scenario
+needs them: ``static_capacity``), so that a reset world always fits the batch."""
+
+
+def static_capacity(names: list[str] | tuple[str, ...]) -> tuple[int, int]:
+    """(segments, discs) to pad the worlds to: the most any of the scenarios ``names`` lays
+    out (their counts do not depend on the layout's seed) and at least the defaults."""
+    segs, discs = CAPACITY_SEGMENTS, CAPACITY_DISCS
+    for name in names:
+        g = load_scenario(name, seed=0).geometry
+        segs, discs = max(segs, len(g.segments)), max(discs, len(g.discs))
+    return segs, discs
 
 
 @dataclass
@@ -112,7 +124,7 @@ class VecNavEnv:
         scs = [self._sample_scenario(k) for k in range(self.W)]
         self.world = BatchWorld(scs, seed=seed, noise=self.ec.noise,
                                 params=self.task.world_params(self.sp),
-                                capacity=(self.N, CAPACITY_SEGMENTS, CAPACITY_DISCS))
+                                capacity=(self.N, *static_capacity(self.ec.scenarios)))
         self.angles = beam_angles(self.world.params.lidar)
         self.paths = np.zeros((self.W, self.N, 2, 2))
         self.path_len = np.ones((self.W, self.N), dtype=np.int64)
