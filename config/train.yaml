@@ -27,12 +27,14 @@ env:
     room_train: [8, 16]
   max_episode_s: 60.0          # time limit of a training episode (truncation, not terminal)
   noise: true                  # the paper's observation noise (LiDAR 3.5 %, +-0.1 m, +-0.1 m/s)
-reward:                        # paper, Table I
+reward:                        # paper, Table I, plus r_static (ours)
   goal: 15.0
   collision: -25.0
   social: -0.25                # r_s, times (PS - d_min) / PS within the personal space
   personal_space: 0.3          # PS, m (surface distance to the nearest other robot)
   progress: 2.5                # r_p, times the decrease of the distance to the running target
+  static: -0.25                # ours: r_s's shape for the nearest wall or obstacle closer than
+  static_margin: 0.15          # this (m); 0 = the paper's reward (run r4 against r2, dev split)
 ppo:                           # paper, Table I, except where marked
   lr_actor: 2.0e-4             # ours (paper 2e-5): 10x the step size for 1/10 of the epochs, so
                                # that a sample moves the policy about as far as in the paper

@@ -38,9 +38,13 @@ def test_paper_recipe_is_table_one():
 
 def test_shipped_recipe_differs_from_the_paper_only_in_declared_fields():
     """The two recipes share the objective; the shipped one changes epochs, batch sizes, the
-    critic's width, the warm start and the training scenarios (the README's list)."""
+    critic's width, the warm start, the training scenarios and one added reward term, the
+    walls' r_static (the README's list)."""
     ship = load_train_config(CONFIG / "train.yaml").to_dict()
     paper = load_train_config(CONFIG / "train_paper.yaml").to_dict()
+    assert paper["reward"]["static"] == 0.0 and ship["reward"]["static"] < 0.0
+    for r in (ship["reward"], paper["reward"]):
+        r.pop("static")
     assert ship["reward"] == paper["reward"]
     same = ("gamma", "gae_lambda", "clip", "entropy", "max_grad_norm")
     assert {k: ship["ppo"][k] for k in same} == {k: paper["ppo"][k] for k in same}
