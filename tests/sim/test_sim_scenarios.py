@@ -88,8 +88,9 @@ def test_doorway_goals_leave_the_door_free():
 @pytest.mark.parametrize("n", [8, 12, 16])
 def test_corridor_goals_stay_reachable_in_any_order_of_arrival(n):
     """Worst case for each robot: every other robot has already arrived (and stays there as
-    an obstacle). Its goal must still be reachable from the middle of the corridor. The
-    three-lane layout, which this replaced, fails it."""
+    an obstacle). Its goal must still be reachable from the middle of the corridor. A
+    three-lane layout, which would fail it, is refused (the planner-based check with a
+    narrower corridor: tests/experiments/test_scenario_routes.py)."""
     def walled_off(lanes: int | None) -> list[int]:
         if lanes is None:
             sc = load_scenario("corridor_eval", agents=n)
@@ -107,7 +108,8 @@ def test_corridor_goals_stay_reachable_in_any_order_of_arrival(n):
         return bad
 
     assert walled_off(None) == []
-    assert walled_off(3)                       # three lanes: some goal behind a parked column
+    with pytest.raises(ScenarioError, match="fewer lanes"):   # some goal behind a parked column
+        walled_off(3)
 
 
 @pytest.mark.parametrize("n", [8, 12, 16, 7])

@@ -185,9 +185,10 @@ def world_grid(geom: StaticGeometry, resolution: float) -> GridMap:
     return occupancy_grid(geom, resolution)
 
 
-def free_space_labels(gm: GridMap, clearance: float, free: np.ndarray | None = None
-                      ) -> np.ndarray:
-    """Connected components (8-connected) of cells at least ``clearance`` from obstacles.
+def free_space_labels(gm: GridMap, clearance: float, free: np.ndarray | None = None,
+                      diagonal: bool = True) -> np.ndarray:
+    """Connected components (8-connected; 4-connected without ``diagonal``) of cells at
+    least ``clearance`` from obstacles.
 
     ``free`` (H, W) bool says which cells are free (default: the cells of value 0); the
     outside of the grid counts as an obstacle only when ``free`` is given (a loaded map's
@@ -202,5 +203,6 @@ def free_space_labels(gm: GridMap, clearance: float, free: np.ndarray | None = N
         dist = ndimage.distance_transform_edt(np.pad(free, 1))[1:-1, 1:-1]
     dist = dist * gm.resolution
     ok = dist > clearance
-    labels, _ = ndimage.label(ok, structure=np.ones((3, 3), dtype=int))
+    structure = np.ones((3, 3), dtype=int) if diagonal else None   # None: the 4-cross
+    labels, _ = ndimage.label(ok, structure=structure)
     return labels

@@ -4,7 +4,10 @@ A scenario file names a generator, a size (metres), a robot count and generator 
 ``load_scenario`` may override the robot count, scale the size and pick a seed. Generators
 are seeded and reproducible. Every generated scenario is validated before it is returned:
 starts and goals keep clear of walls, obstacles and each other, and every goal is reachable
-from its start through free space wide enough for the robot (checked on a 5 cm grid). On a
+from its start through free space wide enough for the robot (checked on a 5 cm grid); a
+generator that places walls at random (``room``) also keeps every route open at the global
+planner's inflation radius (``route_margin``), since every method follows the planner's path
+and a robot whose goal the planner cannot reach never moves. On a
 map (generator ``map``), starts and goals must also lie in free cells: unknown and occupied
 regions are filled obstacles (unknown ones unless the scenario says ``unknown: free``).
 """
@@ -15,13 +18,14 @@ import inspect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 from giant_common.geometry import StaticGeometry, box_walls, clearance, wall_rectangles
 from giant_common.robot import shared_params
 
-from giant_common.config import ConfigError, config_dir, load_yaml
+from giant_common.config import ConfigError, config_dir, flatten, load_yaml, ros_parameters
 from giant_sim.mapfile import load_map
 from giant_sim.occupancy import (
     UNKNOWN_POLICIES,
@@ -63,6 +67,20 @@ interior wall; a zero-thickness wall would have an end no LiDAR beam can return 
 seen from inside only and have no free end."""
 
 
+@lru_cache(maxsize=1)
+def route_margin() -> float:
+    """m beyond the robot radius that a generated route keeps from walls: the global
+    planner's ``inflation.safety_margin`` (config/planner.yaml, read as planner_node reads
+    it). A gap wider than the robot but narrower than the planner's inflated zone lets the
+    body through and no plan, and a robot without a plan never moves, whatever the method."""
+    values = flatten(ros_parameters(config_dir() / "planner.yaml", "planner_node"))
+    try:
+        return float(values["inflation.safety_margin"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ScenarioError(f"{config_dir() / 'planner.yaml'}: planner_node needs a numeric "
+                            "inflation.safety_margin (m)") from e
+
+
 def _face(frm: np.ndarray, to: np.ndarray) -> np.ndarray:
     d = to - frm
     return np.arctan2(d[:, 1], d[:, 0])
@@ -71,12 +89,16 @@ def _face(frm: np.ndarray, to: np.ndarray) -> np.ndarray:
 def _sample_points(n: int, sampler: Callable[[int], np.ndarray], geom: StaticGeometry,
                    rng: np.random.Generator, radius: float, what: str,
                    keep_from: np.ndarray | None = None, min_from: float = 0.0,
-                   tries: int = 200) -> np.ndarray:
-    """Rejection-sample ``n`` points clear of the geometry and of each other."""
+                   tries: int = 200,
+                   region: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """Rejection-sample ``n`` points clear of the geometry and of each other (and, with
+    ``region``, only where it is True)."""
     pts: list[np.ndarray] = []
     for _ in range(tries):
         cand = sampler(max(4 * n, 16))
         ok = clearance(cand, geom) > radius + CLEAR
+        if region is not None:
+            ok &= region(cand)
         for c in cand[ok]:
             if pts and np.min(np.linalg.norm(np.asarray(pts) - c, axis=1)) < 2 * radius + SEP:
                 continue
@@ -188,7 +210,9 @@ def gen_room(size: float, n: int, rng: np.random.Generator, radius: float, *,
              walls: int = 10, wall_length: tuple[float, float] = (1.0, 3.0),
              min_travel_frac: float = 0.3, wall_thickness: float = WALL_THICKNESS) -> Layout:
     """A walled square with ``walls`` randomly placed straight walls, ``wall_thickness``
-    thick, inside (a wall reaching the outer wall is cut there)."""
+    thick, inside (a wall reaching the outer wall is cut there). Starts and goals lie in the
+    largest part of the room that is connected with the planner's clearance
+    (``route_margin``): walls may cut off corners, never a robot's goal."""
     h, s = size / 2, size / 10.0
     for _ in range(50):
         geom = StaticGeometry(bounds=(-h, -h, h, h))
@@ -203,16 +227,26 @@ def gen_room(size: float, n: int, rng: np.random.Generator, radius: float, *,
                 geom.add_polygon(np.clip(rect, -h, h))
         else:
             geom.add_segments(lines)
+        # Robots start and end in the largest part of the room that is connected with the
+        # planner's clearance (one 5 cm cell more: the planner measures clearance from the
+        # cell edges of its own raster, and moves diagonally only past free corners), so
+        # every goal has a plan.
+        space = FreeSpace(geom, radius + route_margin() + 0.05, diagonal=False)
+
+        def sampler(k: int) -> np.ndarray:
+            return rng.uniform(-h + radius, h - radius, (k, 2))
+
+        def region(p: np.ndarray, space: FreeSpace = space) -> np.ndarray:
+            return space.part_of(p) == space.largest
+
         try:
-            def sampler(k: int) -> np.ndarray:
-                return rng.uniform(-h + radius, h - radius, (k, 2))
-            starts = _sample_points(n, sampler, geom, rng, radius, "starts", tries=50)
+            starts = _sample_points(n, sampler, geom, rng, radius, "starts", tries=50,
+                                    region=region)
             goals = _sample_points(n, sampler, geom, rng, radius, "goals", keep_from=starts,
-                                   min_from=min_travel_frac * size, tries=50)
+                                   min_from=min_travel_frac * size, tries=50, region=region)
         except ScenarioError:
             continue
-        if not unreachable(geom, starts, goals, radius):
-            return geom, np.column_stack([starts, rng.uniform(-math.pi, math.pi, n)]), goals
+        return geom, np.column_stack([starts, rng.uniform(-math.pi, math.pi, n)]), goals
     raise ScenarioError(f"could not lay out a connected room for {n} robots")
 
 
@@ -225,17 +259,27 @@ def gen_hallway(size: float, n: int, rng: np.random.Generator, radius: float, *,
     of column c goes to column C - 1 - c at the other end (C: its end's column count), same
     lane: the front robots, which usually arrive first, take the deepest goals.
 
-    Why two lanes in the 2.5 m corridor: robots that arrived stop and stay, so every goal
-    must stay reachable whatever the order of arrival. Three lanes 0.8 m apart leave 0.4 m
-    between two parked robots (and 0.25 m to the wall): one parked column walls off the goals
-    behind it, and in ``corridor_eval`` with 12 robots a back robot that overtook the front
-    ones did so in most episodes (two robots stuck per episode, whatever the policy). Two
-    lanes leave 1.2 m down the middle and a 0.3 m sideways slot between parked lane-mates.
+    Robots that arrived stop and stay, so every goal must stay reachable whatever the order
+    of arrival. The outer lanes therefore lie as close to the side walls as starts and goals
+    may (``CLEAR``): that leaves the widest passage down the middle between robots parked in
+    neighbouring lanes (at least 1.3 m in a 2.5 m corridor, 0.6 m in a 1.8 m one) and a 0.3 m
+    sideways slot between parked lane-mates. A passage narrower than a robot plus the
+    planner's margin on both sides is refused: the goals behind a parked column would be
+    walled off whatever the policy.
     """
     h, w = size / 2, width / 2
     geom = StaticGeometry(bounds=(-h, -w, h, w))
     geom.add_segments(box_walls(-h, -w, h, w))
-    lane_y = np.linspace(-w + radius + CLEAR + 0.1, w - radius - CLEAR - 0.1, lanes)
+    lane_y = np.linspace(-w + radius + CLEAR, w - radius - CLEAR, lanes)
+    jitter = 0.05                                    # m, each robot's lane offset, inwards
+    if lanes > 1 and n > 2:
+        passage = (lane_y[1] - lane_y[0]) - 2 * radius - 2 * jitter
+        need = 2 * (radius + route_margin())
+        if passage < need - 1e-9:
+            raise ScenarioError(
+                f"hallway {width} m wide with {lanes} lanes leaves {passage:.2f} m between "
+                f"robots parked in neighbouring lanes, less than a robot and the planner's "
+                f"margin on both sides ({need:.2f} m): use a wider hallway or fewer lanes")
     k = np.arange(n)
     side = np.where(k % 2 == 0, -1.0, 1.0)
     j = k // 2
@@ -246,7 +290,7 @@ def gen_hallway(size: float, n: int, rng: np.random.Generator, radius: float, *,
     x_goal = -side * (h - end_margin - (cols - 1 - col) * spacing)
     if n and np.abs(x).min() < 0.5:
         raise ScenarioError(f"hallway of length {size} m cannot hold {n} robots at its ends")
-    y = lane_y[lane] + rng.uniform(-0.05, 0.05, n)
+    y = lane_y[lane] - np.sign(lane_y[lane]) * rng.uniform(0.0, jitter, n)
     starts = np.column_stack([x, y, np.where(side < 0, 0.0, math.pi)])
     return geom, starts, np.column_stack([x_goal, y])
 
@@ -329,28 +373,46 @@ def fixed_robot_count(name: str) -> int | None:
     return count if isinstance(count, int) and not isinstance(count, bool) else None
 
 
+class FreeSpace:
+    """The connected parts of the free space at least ``clearance`` from obstacles, on a
+    ``resolution`` grid (a loaded map on its own cells); ``diagonal``: cells touching at a
+    corner only are connected (the planner's A* never cuts a corner, so for its routes not)."""
+
+    def __init__(self, geom: StaticGeometry, clearance: float, resolution: float = 0.05,
+                 diagonal: bool = True) -> None:
+        if isinstance(geom, MapGeometry):
+            self.grid = geom.grid
+            self.labels = free_space_labels(self.grid, clearance, free=~geom.blocked,
+                                            diagonal=diagonal)
+        else:
+            self.grid = occupancy_grid(geom, resolution)
+            self.labels = free_space_labels(self.grid, clearance, diagonal=diagonal)
+
+    @property
+    def largest(self) -> int:
+        """Label of the largest part (0 when there is none)."""
+        counts = np.bincount(self.labels.ravel())
+        return int(np.argmax(counts[1:]) + 1) if len(counts) > 1 else 0
+
+    def part_of(self, points: np.ndarray) -> np.ndarray:
+        """Label of the part each world point (K, 2) lies in; 0 where a point is too close
+        to an obstacle or off the grid."""
+        H, W = self.labels.shape
+        rc = self.grid.world_to_cell(np.asarray(points)[:, :2])
+        ok = (rc[:, 0] >= 0) & (rc[:, 0] < H) & (rc[:, 1] >= 0) & (rc[:, 1] < W)
+        out = np.zeros(len(rc), dtype=int)
+        out[ok] = self.labels[rc[ok, 0], rc[ok, 1]]
+        return out
+
+
 def unreachable(geom: StaticGeometry, starts: np.ndarray, goals: np.ndarray,
                 radius: float, resolution: float = 0.05) -> list[int]:
     """Indices of robots whose goal cannot be reached from their start.
 
     A loaded map is checked on its own cells (``resolution`` applies to rasterised worlds).
     """
-    if isinstance(geom, MapGeometry):
-        gm = geom.grid
-        labels = free_space_labels(gm, radius, free=~geom.blocked)
-    else:
-        gm = occupancy_grid(geom, resolution)
-        labels = free_space_labels(gm, radius)
-    H, W = labels.shape
-
-    def lab(p: np.ndarray) -> np.ndarray:
-        rc = gm.world_to_cell(p[:, :2])
-        ok = (rc[:, 0] >= 0) & (rc[:, 0] < H) & (rc[:, 1] >= 0) & (rc[:, 1] < W)
-        out = np.zeros(len(p), dtype=int)
-        out[ok] = labels[rc[ok, 0], rc[ok, 1]]
-        return out
-
-    ls, lg = lab(starts), lab(goals)
+    space = FreeSpace(geom, radius, resolution)
+    ls, lg = space.part_of(starts), space.part_of(goals)
     # Open scenarios (no walls) have nothing to be cut off by beyond the grid's edge.
     return [i for i in range(len(starts)) if ls[i] == 0 or ls[i] != lg[i]]
 
