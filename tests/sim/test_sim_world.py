@@ -121,3 +121,27 @@ def test_polygon_obstacle_contacts_lidar_and_grid():
     gm = occupancy_grid(g, 0.05)
     inside = gm.world_to_cell(np.array([1.5, 0.0]))
     assert gm.data[inside[0], inside[1]] == OCCUPIED
+
+
+def test_active_only_observation_traces_only_active_robots_and_changes_nothing_else():
+    """``observe(active_only=True)``: a frozen robot's scan has no return, and everything else
+    (the active robots' noisy scans, poses, velocities, and the noise drawn after) equals
+    the full observation of an identical world."""
+    sc = load_scenario("random", agents=6, seed=5)
+    a, b = World(sc, seed=11, noise=True), World(sc, seed=11, noise=True)
+    for w in (a, b):
+        w.status[[1, 4]] = ARRIVED                  # frozen robots, still there as obstacles
+    rmax = a.lidar_specs[0].range_max
+    for _ in range(3):
+        full, part = a.observe(), b.observe(active_only=True)
+        act = a.active
+        np.testing.assert_array_equal(part.scans[act], full.scans[act])
+        assert np.all(part.scans[~act] == rmax)
+        np.testing.assert_array_equal(part.poses, full.poses)
+        np.testing.assert_array_equal(part.velocities, full.velocities)
+        cmds = np.tile([0.3, 0.1], (sc.n, 1))
+        a.step(cmds)
+        b.step(cmds)
+    # the frozen robots are still seen by the others: the same scans as a full trace
+    truth = a.scan()
+    np.testing.assert_array_equal(b.scan_robots(np.flatnonzero(b.active)), truth[b.active])

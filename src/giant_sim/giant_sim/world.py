@@ -190,10 +190,24 @@ class World:
         return lidar.scan(origins[None], spec, discs=discs[None],
                           self_index=idx[None], segments=self._segments)[0]
 
-    def observe(self) -> Observation:
-        """Scans, poses and velocities as the robots perceive them (noise if enabled)."""
+    def observe(self, active_only: bool = False) -> Observation:
+        """Scans, poses and velocities as the robots perceive them (noise if enabled).
+
+        ``active_only``: trace only the active robots' beams; an arrived or collided robot
+        (frozen for the rest of the episode) gets a scan with no return. The noise is drawn
+        for every robot all the same, so the active robots' scans, and everything after,
+        are what they would be otherwise. For evaluation, where a frozen robot's sensing is
+        never used; a running stack keeps sensing at the goal.
+        """
         spec = self.lidar_specs[0]
-        scans = self.noise.lidar(self.scan(), spec.range_max)
+        if active_only:
+            idx = np.flatnonzero(self.active)
+            true = np.full((self.n, spec.beams), spec.range_max)
+            if len(idx):
+                true[idx] = self.scan_robots(idx)
+        else:
+            true = self.scan()
+        scans = self.noise.lidar(true, spec.range_max)
         poses = self.poses.copy()
         poses[:, :2] = self.noise.position(poses[:, :2])
         return Observation(scans, poses, self.noise.velocity(self.velocities), self.time)

@@ -286,7 +286,7 @@ def run_episode(policy: Policy, spec: EpisodeSpec, record: bool = False,
     policy.reset(EpisodeContext.from_params(sc.geometry, sc.n, world.params, seed=spec.seed))
     traj, stats, speeds, moving = [world.poses.copy()], [world.status.copy()], [], []
     while not world.done and world.time < limit - 1e-9:
-        obs = world.observe()
+        obs = world.observe(active_only=True)      # frozen robots' scans are never used
         active = world.status == ACTIVE
         replanned = replan_paths(sc, planner, paths, last_plan_s, obs.poses[:, :2], active,
                                  world.time, rule)
