@@ -13,16 +13,23 @@ import numpy as np
 
 
 def distance_to_path(xy: tuple[float, float] | np.ndarray, points: np.ndarray) -> float:
-    """Distance from a point to the polyline ``points`` (N, 2)."""
-    p = np.asarray(xy, dtype=float)
+    """Distance from a point to the polyline ``points`` (N, 2).
+
+    Per coordinate column: the same elementwise operations as on (N - 1, 2) rows (a sum of
+    two terms is exact in either order), with fewer numpy calls, since this runs for every
+    robot at every step."""
+    points = np.asarray(points, dtype=float)
+    x, y = float(xy[0]), float(xy[1])
     if len(points) == 1:
-        return float(np.hypot(*(p - points[0])))
-    a, b = points[:-1], points[1:]
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-18), 0, 1)
-    d = a + t[:, None] * ab - p
+        return float(np.hypot(x - points[0, 0], y - points[0, 1]))
+    ax, ay = points[:-1, 0], points[:-1, 1]
+    ex, ey = points[1:, 0] - ax, points[1:, 1] - ay
+    den = ex * ex + ey * ey
+    t = np.clip(((x - ax) * ex + (y - ay) * ey) / np.maximum(den, 1e-18), 0, 1)
     with np.errstate(over="ignore", invalid="ignore"):   # an absurd 1e200 m pose: inf
-        return float(np.sqrt(np.min(np.sum(d * d, axis=1))))
+        dx = ax + t * ex - x
+        dy = ay + t * ey - y
+        return float(np.sqrt(np.min(dx * dx + dy * dy)))
 
 
 def replan_due(attempted: bool, plan: np.ndarray | None, position: tuple[float, float],

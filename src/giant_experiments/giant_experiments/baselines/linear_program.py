@@ -15,17 +15,20 @@ violated by the smallest possible amount when the program is infeasible (``linea
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 EPSILON = 1e-5   # RVO_EPSILON
 
 # The programs are sequential and small (tens of lines), so they run on plain Python floats:
-# indexing numpy arrays element by element would cost more than the arithmetic.
+# indexing numpy arrays element by element would cost more than the arithmetic. The loops
+# keep RVO2's arithmetic operation for operation (explicit comparisons instead of min / max /
+# abs calls only save the calls), so the results are the same to the last bit.
 Vec = tuple[float, float]
 
 
-def linear_program1(points: list[Vec], dirs: list[Vec], line_no: int, radius: float,
+def linear_program1(points: Sequence[Vec], dirs: Sequence[Vec], line_no: int, radius: float,
                     opt: Vec, direction_opt: bool) -> Vec | None:
     """Optimum on line ``line_no`` subject to the lines before it and the speed circle, or
     None when they leave nothing of it."""
@@ -37,93 +40,100 @@ def linear_program1(points: list[Vec], dirs: list[Vec], line_no: int, radius: fl
         return None
     s = math.sqrt(disc)
     t_left, t_right = -dot - s, -dot + s
-    for i in range(line_no):
-        ex, ey = dirs[i]
-        qx, qy = points[i]
+    eps = EPSILON
+    for (qx, qy), (ex, ey) in zip(points[:line_no], dirs[:line_no], strict=True):
         denom = dx * ey - dy * ex                       # det(d, d_i)
         numer = ex * (py - qy) - ey * (px - qx)         # det(d_i, p - p_i)
-        if abs(denom) <= EPSILON:
+        if -eps <= denom <= eps:                        # |denom| <= EPSILON
             if numer < 0.0:
                 return None
             continue
         t = numer / denom
         if denom >= 0.0:
-            t_right = min(t_right, t)
-        else:
-            t_left = max(t_left, t)
+            if t < t_right:
+                t_right = t
+        elif t > t_left:
+            t_left = t
         if t_left > t_right:
             return None
     if direction_opt:
         t = t_right if opt[0] * dx + opt[1] * dy > 0.0 else t_left
     else:
-        t = min(max(dx * (opt[0] - px) + dy * (opt[1] - py), t_left), t_right)
+        t = dx * (opt[0] - px) + dy * (opt[1] - py)     # clamped to [t_left, t_right]
+        if t_left > t:
+            t = t_left
+        if t_right < t:
+            t = t_right
     return (px + t * dx, py + t * dy)
 
 
-def linear_program2(points: list[Vec], dirs: list[Vec], radius: float, opt: Vec,
+def linear_program2(points: Sequence[Vec], dirs: Sequence[Vec], radius: float, opt: Vec,
                     direction_opt: bool = False) -> tuple[Vec, int]:
     """Velocity closest to ``opt`` within the circle and all lines; returns (result, index of
     the first line that could not be satisfied, or len(lines) on success)."""
     ox, oy = opt
     if direction_opt:
-        result = (ox * radius, oy * radius)
+        rx, ry = ox * radius, oy * radius
     elif ox * ox + oy * oy > radius * radius:
         n = math.hypot(ox, oy)
-        result = (ox / n * radius, oy / n * radius)
+        rx, ry = ox / n * radius, oy / n * radius
     else:
-        result = (ox, oy)
-    for i in range(len(points)):
-        (px, py), (dx, dy) = points[i], dirs[i]
-        if dx * (py - result[1]) - dy * (px - result[0]) > 0.0:
+        rx, ry = ox, oy
+    for i, ((px, py), (dx, dy)) in enumerate(zip(points, dirs, strict=True)):
+        if dx * (py - ry) - dy * (px - rx) > 0.0:
             new = linear_program1(points, dirs, i, radius, opt, direction_opt)
             if new is None:
-                return result, i
-            result = new
-    return result, len(points)
+                return (rx, ry), i
+            rx, ry = new
+    return (rx, ry), len(points)
 
 
-def linear_program3(points: list[Vec], dirs: list[Vec], n_hard: int, begin: int,
+def linear_program3(points: Sequence[Vec], dirs: Sequence[Vec], n_hard: int, begin: int,
                     radius: float, result: Vec) -> Vec:
     """Keep the hard lines, minimise the largest violation of the soft ones from ``begin``."""
     distance = 0.0
+    rx, ry = result
+    eps = EPSILON
     for i in range(begin, len(points)):
-        (px, py), (dx, dy) = points[i], dirs[i]
-        if dx * (py - result[1]) - dy * (px - result[0]) <= distance:
+        px, py = points[i]
+        dx, dy = dirs[i]
+        if dx * (py - ry) - dy * (px - rx) <= distance:
             continue
         proj_p, proj_d = list(points[:n_hard]), list(dirs[:n_hard])
-        for j in range(n_hard, i):
-            (qx, qy), (ex, ey) = points[j], dirs[j]
+        for (qx, qy), (ex, ey) in zip(points[n_hard:i], dirs[n_hard:i], strict=True):
             det = dx * ey - dy * ex
-            if abs(det) <= EPSILON:
+            if -eps <= det <= eps:                      # |det| <= EPSILON
                 if dx * ex + dy * ey > 0.0:
                     continue
-                point = (0.5 * (px + qx), 0.5 * (py + qy))
+                proj_p.append((0.5 * (px + qx), 0.5 * (py + qy)))
             else:
                 t = (ex * (py - qy) - ey * (px - qx)) / det
-                point = (px + t * dx, py + t * dy)
+                proj_p.append((px + t * dx, py + t * dy))
             wx, wy = ex - dx, ey - dy
             norm = math.hypot(wx, wy)
-            proj_p.append(point)
             proj_d.append((wx / norm, wy / norm) if norm > 0 else (wx, wy))
         new, fail = linear_program2(proj_p, proj_d, radius, (-dy, dx), True)
         if fail >= len(proj_p):
-            result = new
+            rx, ry = new
         # else: floating-point trouble; RVO2 keeps the previous result as well
-        distance = dx * (py - result[1]) - dy * (px - result[0])
-    return result
+        distance = dx * (py - ry) - dy * (px - rx)
+    return (rx, ry)
 
 
-def _as_list(a: np.ndarray) -> list[Vec]:
+def _as_list(a: np.ndarray | list[Vec]) -> list[Vec]:
+    if isinstance(a, list):
+        return a
     return np.asarray(a, dtype=float).reshape(-1, 2).tolist()   # [x, y] lists unpack alike
 
 
-def solve(points: np.ndarray, dirs: np.ndarray, n_hard: int, radius: float,
-          pref: np.ndarray) -> tuple[np.ndarray, bool]:
+def solve(points: np.ndarray | list[Vec], dirs: np.ndarray | list[Vec], n_hard: int,
+          radius: float, pref: Sequence[float]) -> tuple[Vec, bool]:
     """ORCA's velocity: closest to ``pref`` within all lines, else least-violating (RVO2's
-    ``computeNewVelocity`` tail: linearProgram2, then linearProgram3 on failure). Returns
-    (velocity, whether the program was feasible)."""
+    ``computeNewVelocity`` tail: linearProgram2, then linearProgram3 on failure). Lines are
+    (K, 2) arrays or lists of (x, y) pairs of floats. Returns (velocity (vx, vy), whether the
+    program was feasible)."""
     pts, drs = _as_list(points), _as_list(dirs)
     result, fail = linear_program2(pts, drs, radius, (float(pref[0]), float(pref[1])))
     if fail < len(pts):
         result = linear_program3(pts, drs, n_hard, fail, radius, result)
-    return np.array(result), fail >= len(pts)
+    return result, fail >= len(pts)

@@ -23,6 +23,8 @@ as hard linear constraints in ORCA's linear program.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -71,25 +73,50 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
     return np.asarray(lower[:-1] + upper[:-1])
 
 
-def polygon_lines(vertices: np.ndarray, heading: float) -> tuple[np.ndarray, np.ndarray]:
-    """The polygon (robot frame) rotated to the world heading, as (points, directions) of
-    RVO2 lines whose left side is inside."""
+def polygon_line_lists(vertices: np.ndarray, heading: float
+                       ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """The polygon (robot frame) rotated to the world heading, as the (points, directions)
+    of RVO2 lines whose left side is inside, lists of (x, y) floats for the linear program.
+    The rotation stays a numpy matrix product (its rounding is the reference); the edge
+    directions are the same IEEE operations as numpy's, on floats."""
     c, s = np.cos(heading), np.sin(heading)
-    v = np.asarray(vertices) @ np.array([[c, s], [-s, c]])
-    d = np.roll(v, -1, axis=0) - v
-    d /= np.linalg.norm(d, axis=1, keepdims=True)
-    return v, d
+    v = (np.asarray(vertices) @ np.array([[c, s], [-s, c]])).tolist()
+    dirs = []
+    for (x0, y0), (x1, y1) in zip(v, v[1:] + v[:1], strict=True):
+        dx, dy = x1 - x0, y1 - y0
+        norm = math.sqrt(dx * dx + dy * dy)
+        dirs.append((dx / norm, dy / norm))
+    return v, dirs
 
 
-def holonomic_to_unicycle(u: np.ndarray, heading: float, T: float, w_max: float,
-                          v_max: float) -> tuple[float, float]:
-    """(v, w) that tracks the world-frame holonomic velocity ``u`` from ``heading``."""
-    speed = float(np.hypot(u[0], u[1]))
+def polygon_lines(vertices: np.ndarray, heading: float) -> tuple[np.ndarray, np.ndarray]:
+    """``polygon_line_lists`` as (K, 2) arrays of points and unit directions."""
+    points, dirs = polygon_line_lists(vertices, heading)
+    return np.array(points, dtype=float).reshape(-1, 2), np.array(dirs, dtype=float).reshape(-1, 2)
+
+
+def _clip(x: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float, to the bit (NaN stays NaN, a bound equal to ``x`` keeps ``x``'s
+    sign of zero) without a ufunc call."""
+    x = lo if x < lo else x
+    return hi if x > hi else x
+
+
+def holonomic_to_unicycle(u: np.ndarray | tuple[float, float], heading: float, T: float,
+                          w_max: float, v_max: float) -> tuple[float, float]:
+    """(v, w) that tracks the world-frame holonomic velocity ``u`` from ``heading``.
+
+    On floats; the transcendental functions stay numpy's (their results may differ from
+    ``math``'s in the last bit on some CPUs)."""
+    ux, uy = float(u[0]), float(u[1])
+    speed = float(np.hypot(ux, uy))
     if speed <= 1e-9:
         return 0.0, 0.0
-    theta = float(np.angle(np.exp(1j * (np.arctan2(u[1], u[0]) - heading))))
-    t = float(tracking_time(theta, T, w_max))
+    z = np.exp(1j * (np.arctan2(uy, ux) - heading))
+    theta = float(np.arctan2(z.imag, z.real))            # np.angle(z)
+    t = abs(theta) / w_max
+    t = T if t < T else t                                 # tracking_time: np.maximum(T, t)
     w = theta / t
     half = 0.5 * theta
-    v = speed if abs(half) < 1e-6 else speed * half / np.tan(half)
-    return float(np.clip(v, 0.0, v_max)), float(np.clip(w, -w_max, w_max))
+    v = speed if abs(half) < 1e-6 else float(speed * half / np.tan(half))
+    return _clip(v, 0.0, v_max), _clip(w, -w_max, w_max)
