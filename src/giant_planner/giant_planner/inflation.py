@@ -120,38 +120,45 @@ def segments_clear(grid: InflatedGrid, a: np.ndarray, b: np.ndarray,
     cutting" rule (a diagonal step past a blocked corner cell is not clear). Segments touching
     the outside of the grid are not clear.
     """
-    a = np.broadcast_to(np.asarray(a, dtype=float), np.shape(b))
     b = np.asarray(b, dtype=float)
     m = len(b)
     if m == 0:
         return np.zeros(0, dtype=bool)
+    a = np.asarray(a, dtype=float)
     H, W = grid.shape
-    swap = b[:, 0] < a[:, 0]
-    ul = np.where(swap, b[:, 0], a[:, 0])
-    vl = np.where(swap, b[:, 1], a[:, 1])
-    ur = np.where(swap, a[:, 0], b[:, 0])
-    vr = np.where(swap, a[:, 1], b[:, 1])
+    bu, bv = b[:, 0], b[:, 1]
+    au, av = a[..., 0], a[..., 1]   # one point (2,) or one per segment (m, 2)
+    swap = bu < au
+    ul = np.where(swap, bu, au)
+    vl = np.where(swap, bv, av)
+    ur = np.where(swap, au, bu)
+    vr = np.where(swap, av, bv)
     # closed cells: a coordinate exactly on a grid line touches the cells on both sides
     c_lo = (np.ceil(ul) - 1).astype(np.int64)
-    c_hi = np.floor(ur).astype(np.int64)
-    n = c_hi - c_lo + 1
-    seg = np.repeat(np.arange(m), n)
-    start = np.cumsum(n) - n
-    col = c_lo[seg] + (np.arange(seg.size) - start[seg])
-
+    n = np.floor(ur).astype(np.int64) - c_lo + 1
     du = ur - ul
     vertical = du == 0.0
     slope = np.where(vertical, 0.0, (vr - vl) / np.where(vertical, 1.0, du))
-    ua = np.maximum(ul[seg], col)
-    ub = np.minimum(ur[seg], col + 1)
-    va = vl[seg] + (ua - ul[seg]) * slope[seg]
-    vb = np.where(vertical[seg], vr[seg], vl[seg] + (ub - ul[seg]) * slope[seg])
+    # one row per (segment, crossed column), segments contiguous; the per-segment values are
+    # repeated in one call (this function runs for every shortcut and resample of every plan)
+    start = np.cumsum(n) - n
+    su, sr, sv, sk, svr = np.repeat(np.column_stack([ul, ur, vl, slope, vr]), n, axis=0).T
+    col = np.arange(len(su)) + np.repeat(c_lo - start, n)
+    ua = np.maximum(su, col)
+    ub = np.minimum(sr, col + 1)
+    va = sv + (ua - su) * sk
+    vb = sv + (ub - su) * sk
+    if vertical.any():
+        vb = np.where(np.repeat(vertical, n), svr, vb)
     r_lo = (np.ceil(np.minimum(va, vb)) - 1).astype(np.int64)
     r_hi = np.floor(np.maximum(va, vb)).astype(np.int64)
 
     outside = (col < 0) | (col >= W) | (r_lo < 0) | (r_hi >= H)
-    colc = np.clip(col, 0, W - 1)
-    prefix = grid.costly_prefix if avoid_cost else grid.column_prefix
-    hits = prefix[np.clip(r_hi, -1, H - 1) + 1, colc] - prefix[np.clip(r_lo, 0, H), colc]
-    bad = outside | (hits > 0)
-    return np.bincount(seg, weights=bad, minlength=m) == 0
+    # flat indices into the (H+1, W) prefix sums, clamped (outside rows are bad anyway);
+    # r_lo <= r_hi, so inside the grid the count below is >= 0
+    prefix = (grid.costly_prefix if avoid_cost else grid.column_prefix).ravel()
+    colc = np.minimum(np.maximum(col, 0), W - 1)
+    hi = (np.minimum(np.maximum(r_hi, -1), H - 1) + 1) * W + colc
+    lo = np.minimum(np.maximum(r_lo, 0), H) * W + colc
+    bad = outside | (prefix[hi] != prefix[lo])
+    return ~np.logical_or.reduceat(bad, start)

@@ -15,6 +15,9 @@ from giant_planner.inflation import InflatedGrid, segments_clear
 
 #: at most this many later vertices are tried as a shortcut target from each vertex
 SHORTCUT_WINDOW = 64
+#: grid columns crossed by the line-of-sight checks batched into one call (a bound on the
+#: temporary arrays; the result does not depend on it)
+SHORTCUT_BLOCK = 16384
 
 
 def dedupe(points: np.ndarray) -> np.ndarray:
@@ -48,21 +51,43 @@ def shortcut(grid: InflatedGrid, points: np.ndarray, window: int = SHORTCUT_WIND
     middle of passages (inside narrow passages the staircase is then kept). Consecutive input
     vertices are kept as they are when nothing better is visible, so the result never enters a
     blocked cell and is never longer than the input.
+
+    Each segment's check is independent of the others, so the candidates of many vertices are
+    checked in one :func:`segments_clear` call (its cost is mostly per call), in blocks of
+    about ``SHORTCUT_BLOCK`` crossed columns so that a long polyline stays cheap.
     """
     m = len(points)
     if m < 3:
         return points
+    if window < 2:
+        return points[np.arange(m)]
+    # candidate pairs (i, j), j = i+2 .. min(m, i+1+window)-1, grouped by i (each i >= 1 pair)
+    rows = np.arange(m - 2)
+    cnt = np.minimum(rows + 1 + window, m) - (rows + 2)
+    first = np.cumsum(cnt) - cnt
+    ii = np.repeat(rows, cnt)
+    jj = np.arange(len(ii)) - np.repeat(first, cnt) + ii + 2
+    # columns each pair's check crosses (at most |du| + 2), cumulated, to cut blocks
+    work = np.cumsum(np.abs(points[jj, 0] - points[ii, 0]) + 2.0)
+    avoid = grid.base_cost != 1
+    nxt = np.arange(1, m)              # next kept vertex after each vertex, once known
+    known = np.zeros(m, dtype=bool)
     out = [0]
     i = 0
     while i < m - 1:
-        cand = np.arange(i + 2, min(m, i + 1 + window))
-        j = i + 1
-        if cand.size:
-            ok = segments_clear(grid, points[i], points[cand], avoid_cost=grid.base_cost != 1)
-            if ok.any():
-                j = int(cand[ok][-1])
-        out.append(j)
-        i = j
+        if i < m - 2 and not known[i]:
+            p0 = int(first[i])
+            budget = (work[p0 - 1] if p0 else 0.0) + SHORTCUT_BLOCK
+            p1 = max(int(np.searchsorted(work, budget, side="right")), p0 + int(cnt[i]))
+            i1 = int(ii[p1 - 1])       # last row of the block; trim to whole rows
+            p1 = int(first[i1] + cnt[i1])
+            ok = segments_clear(grid, points[ii[p0:p1]], points[jj[p0:p1]], avoid_cost=avoid)
+            blk = slice(i, i1 + 1)
+            far = np.maximum.reduceat(np.where(ok, jj[p0:p1], 0), first[blk] - p0)
+            nxt[blk] = np.maximum(far, rows[blk] + 1)
+            known[blk] = True
+        i = int(nxt[i])
+        out.append(i)
     return points[out]
 
 
@@ -79,9 +104,15 @@ def resample(points: np.ndarray, spacing: float) -> np.ndarray:
     """
     if spacing <= 0.0:
         raise ValueError(f"path spacing must be > 0 m, got {spacing}")
-    points = dedupe(np.asarray(points, dtype=float))
+    return _resample(dedupe(np.asarray(points, dtype=float)), spacing)[0]
+
+
+def _resample(points: np.ndarray, spacing: float
+              ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """:func:`resample` of deduplicated ``points``: (samples, arc length at each vertex, arc
+    length at each sample), the last two None for a single point."""
     if len(points) < 2:
-        return points[:1].copy()
+        return points[:1].copy(), None, None
     seg = np.hypot(*np.diff(points, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     total = s[-1]
@@ -91,7 +122,7 @@ def resample(points: np.ndarray, spacing: float) -> np.ndarray:
     y = np.interp(targets, s, points[:, 1])
     out = np.column_stack([x, y])
     out[-1] = points[-1]
-    return out
+    return out, s, targets
 
 
 def resample_clear(grid: InflatedGrid, points: np.ndarray, spacing: float) -> np.ndarray:
@@ -102,23 +133,27 @@ def resample_clear(grid: InflatedGrid, points: np.ndarray, spacing: float) -> np
     are kept as extra points, so the point-to-point path is as safe as the planned polyline.
     Elsewhere the spacing is exactly ``spacing`` of arc length.
     """
+    if spacing <= 0.0:
+        raise ValueError(f"path spacing must be > 0 m, got {spacing}")
     points = dedupe(np.asarray(points, dtype=float))
-    out = resample(points, spacing)
+    out, s_vertex, s_sample = _resample(points, spacing)
     if len(points) < 3 or len(out) < 2:
         return out
-    s_vertex = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
-    s_sample = np.append(spacing * np.arange(len(out) - 1), s_vertex[-1])
     inner = np.arange(1, len(points) - 1)
     # chord index k for each inner vertex: s_sample[k] < s_vertex <= s_sample[k+1]
     k = np.searchsorted(s_sample, s_vertex[inner], side="left") - 1
-    on_sample = np.isclose(s_vertex[inner], s_sample[k + 1], rtol=0.0, atol=1e-12)
-    chords = np.unique(k[~on_sample])
+    # a vertex within 1e-12 of a sample is that sample (finite values: isclose with rtol 0)
+    off_sample = np.abs(s_vertex[inner] - s_sample[k + 1]) > 1e-12
+    chord_has = np.zeros(len(out), dtype=bool)
+    chord_has[k[off_sample]] = True
+    chords = np.flatnonzero(chord_has)
     if chords.size == 0:
         return out
-    bad = chords[~segments_clear(grid, out[chords], out[chords + 1])]
-    if bad.size == 0:
+    chord_bad = np.zeros(len(out), dtype=bool)
+    chord_bad[chords[~segments_clear(grid, out[chords], out[chords + 1])]] = True
+    keep = inner[chord_bad[k] & off_sample]
+    if keep.size == 0:
         return out
-    keep = inner[np.isin(k, bad) & ~on_sample]
     s_all = np.concatenate([s_sample, s_vertex[keep]])
     order = np.argsort(s_all, kind="stable")
     return np.vstack([out, points[keep]])[order]

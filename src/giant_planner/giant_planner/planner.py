@@ -10,12 +10,19 @@ inflated zone), move it to the nearest free cell within ``snap_tolerance`` (fart
 never a silent move); run A*; turn the cell path into a polyline that starts at the start point
 and ends exactly at the goal (at the snapped points when snapping happened); straighten it;
 resample it at ``path_spacing``.
+
+The A* cell path of a (start cell, goal cell) pair is remembered per prepared map (a bounded
+least-recently-used memo, emptied when the map changes): the search is deterministic on a fixed
+grid, so a repeated pair gets the same cells, and everything that depends on the exact start and
+goal points runs again. Robots that stay near one place and evaluation episodes that repeat a
+scenario's start and goal positions ask for the same pairs.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +33,9 @@ from giant_planner.grid import OccupancyMap, obstacle_mask
 from giant_planner.inflation import InflatedGrid, inflate
 from giant_planner.params import PlannerParams, load_params
 from giant_planner.path import polyline_length, resample_clear, shortcut, turning_points
+
+#: (start cell, goal cell) pairs whose A* cell path is remembered per map (a few MB at most)
+SEARCH_MEMO_SIZE = 2048
 
 
 @dataclass(frozen=True)
@@ -51,6 +61,9 @@ class GlobalPlanner:
         self._grid: InflatedGrid | None = None
         self._search: GridSearch | None = None
         self._map_key: tuple | None = None
+        # (start cell, goal cell) -> read-only cell path, or None when there is no path
+        self._memo: OrderedDict[tuple[tuple[int, int], tuple[int, int]],
+                                np.ndarray | None] = OrderedDict()
 
     @property
     def has_map(self) -> bool:
@@ -76,11 +89,13 @@ class GlobalPlanner:
                        cost_scaling_distance=p.cost_scaling_distance, cost_weight=p.cost_weight)
         self._search = GridSearch(grid)
         self._grid, self._map, self._map_key = grid, occupancy, key
+        self._memo.clear()
         return True
 
     def clear_map(self) -> None:
         """Forget the map (it was withdrawn): ``plan`` fails until the next ``set_map``."""
         self._map = self._grid = self._search = self._map_key = None
+        self._memo.clear()
 
     def plan(self, start: tuple[float, float], goal: tuple[float, float]) -> Plan:
         """Plan from world point ``start`` to ``goal``; raises :class:`PlanningError`."""
@@ -90,7 +105,7 @@ class GlobalPlanner:
         s_uv, s_cell, s_snapped = self._endpoint(start, "start")
         g_uv, g_cell, g_snapped = self._endpoint(goal, "goal")
 
-        cells = search.search(s_cell, g_cell)
+        cells = self._cells(search, s_cell, g_cell)
         if cells is None:
             raise PlanningError(
                 PlanErrorCode.NO_VALID_PATH,
@@ -119,8 +134,24 @@ class GlobalPlanner:
                 f"planning from cell {s_cell} to cell {g_cell} took {elapsed * 1e3:.1f} ms, "
                 f"more than search.max_planning_time = {p.max_planning_time * 1e3:.1f} ms")
         sw, gw = points[0], points[-1]
-        return Plan(points, polyline_length(points), cells, (float(sw[0]), float(sw[1])),
+        return Plan(points, polyline_length(points), cells.copy(), (float(sw[0]), float(sw[1])),
                     (float(gw[0]), float(gw[1])), s_snapped, g_snapped, elapsed)
+
+    def _cells(self, search: GridSearch, s_cell: tuple[int, int], g_cell: tuple[int, int]
+               ) -> np.ndarray | None:
+        """A*'s cell path from ``s_cell`` to ``g_cell`` (None: no path), through the memo."""
+        key = (s_cell, g_cell)
+        memo = self._memo
+        if key in memo:
+            memo.move_to_end(key)
+            return memo[key]
+        cells = search.search(s_cell, g_cell)
+        if cells is not None:
+            cells.setflags(write=False)
+        memo[key] = cells
+        if len(memo) > SEARCH_MEMO_SIZE:
+            memo.popitem(last=False)
+        return cells
 
     def _endpoint(self, xy: tuple[float, float], which: str
                   ) -> tuple[np.ndarray, tuple[int, int], bool]:
