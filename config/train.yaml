@@ -63,7 +63,8 @@ bc:                            # DAgger warm start from a privileged expert (our
   buffer_size: 400000          # DAgger's aggregated dataset (most recent samples; 0 = none)
   minibatch: 2048
   rollout_steps: 32
-max_wall_h: 3.0                # cap on training + dev-suite time over all resumes (the budget)
+max_wall_h: 2.0                # cap on training + dev-suite time over all resumes (the budget);
+                               # no 3 h run (r2, r4) had its best dev-suite snapshot after 2.0 h
 checkpoint_every: 10           # updates between checkpoints
 snapshot_every_s: 1800         # actor snapshots (dev-split learning curve, checkpoint choice)
 output_dir: results/train

@@ -53,7 +53,7 @@ bc:
   minibatch: 2048
   rollout_steps: 32
   buffer_size: 400000
-max_wall_h: 3.0                # the same wall-clock budget as the shipped recipe
+max_wall_h: 2.0                # the same wall-clock budget as the shipped recipe
 checkpoint_every: 10
 snapshot_every_s: 1800         # actor snapshots for the learning curve
 output_dir: results/train/paper_recipe
