@@ -125,10 +125,15 @@ def _get_parameters(node, proc, target: str, names: list[str], timeout: float = 
     try:
         assert spin_until(node, client.service_is_ready, timeout, proc), \
             f"{target}/get_parameters not served (exit status {proc.poll()})"
-        future = client.call_async(GetParameters.Request(names=names))
-        assert spin_until(node, future.done, 20.0, proc), f"{target}/get_parameters: no answer"
-        return {n: parameter_value_to_python(v)
-                for n, v in zip(names, future.result().values, strict=True)}
+        # A request sent the moment the service is discovered can lose its response while the
+        # server has not matched the client's response reader yet (DDS discovery is per
+        # endpoint): ask again rather than wait for an answer that never comes.
+        for _ in range(4):
+            future = client.call_async(GetParameters.Request(names=names))
+            if spin_until(node, future.done, 5.0, proc):
+                return {n: parameter_value_to_python(v)
+                        for n, v in zip(names, future.result().values, strict=True)}
+        raise AssertionError(f"{target}/get_parameters: no answer to 4 requests")
     finally:
         node.destroy_client(client)
 
