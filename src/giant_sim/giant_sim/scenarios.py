@@ -18,7 +18,7 @@ import inspect
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -388,7 +388,7 @@ class FreeSpace:
             self.grid = occupancy_grid(geom, resolution)
             self.labels = free_space_labels(self.grid, clearance, diagonal=diagonal)
 
-    @property
+    @cached_property
     def largest(self) -> int:
         """Label of the largest part (0 when there is none)."""
         counts = np.bincount(self.labels.ravel())
