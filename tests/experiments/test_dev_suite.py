@@ -174,6 +174,38 @@ def test_giant_eval_suite_reports_each_cell_against_the_target(tmp_path, capsys,
     assert "development seeds only" in capsys.readouterr().err
 
 
+def test_giant_eval_suite_command_line_wins_over_the_file(tmp_path, capsys, monkeypatch):
+    """--neighbours and --noise on the command line override the suite file's (a file that
+    says truth, run with --neighbours tracker, runs the tracker's episodes); --seed,
+    --episodes and --split, which the file fixes, are refused with exit 2."""
+    from giant_experiments.evaluation.cli import main
+
+    ran = []
+    real_run_jobs = dev_suite.run_jobs
+
+    def spy(jobs, workers):
+        ran.extend(jobs)
+        return real_run_jobs(jobs, workers)
+
+    monkeypatch.setattr(dev_suite, "run_jobs", spy)
+    cells = [{"scenario": "circle_eval", "agents": 3, "episodes": 1}]
+    path = str(write_suite(tmp_path, cells=cells))
+    out = tmp_path / "g.json"
+    assert main(["--method", "nh-orca", "--suite", path, "--neighbours", "tracker",
+                 "--noise", "none", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert (res["neighbours"], res["noise"]) == ("tracker", "none")
+    assert [(j.spec.neighbours, j.spec.noise) for j in ran] == [("tracker", "none")]
+    ran.clear()
+    assert main(["--method", "nh-orca", "--suite", path]) == 0     # the file's own
+    assert [(j.spec.neighbours, j.spec.noise) for j in ran] == [("truth", "paper")]
+    for extra in (["--seed", "100005"], ["--episodes", "3"], ["--split", "dev"]):
+        with pytest.raises(SystemExit) as e:
+            main(["--method", "nh-orca", "--suite", path, *extra])
+        assert e.value.code == 2
+        assert "from the suite file" in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- giant_curve
 def write_curve(run_dir, points):
     run_dir.mkdir(parents=True)

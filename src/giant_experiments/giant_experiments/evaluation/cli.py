@@ -77,8 +77,10 @@ def suite(args: argparse.Namespace) -> int:
 
     try:
         s = dev_suite.load_dev_suite(args.suite)
-        if args.workers_given:
-            s = dataclasses.replace(s, workers=args.workers)
+        # the command line wins over the file, as a -p wins over a params file
+        given = {"workers": args.workers if args.workers_given else None,
+                 "neighbours": args.neighbours, "noise": args.noise}
+        s = dataclasses.replace(s, **{k: v for k, v in given.items() if v is not None})
         result = dev_suite.evaluate_method(args.method, args.model, s,
                                            safety=args.safety == "on")
     except (ConfigError, ValueError, RuntimeError, FileNotFoundError) as e:
@@ -122,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
                          "the default: the method alone); --table: both blocks by default")
     ap.add_argument("--neighbours", choices=NEIGHBOUR_SOURCES,
                     help="tracker (own LiDAR) or truth (+ noise); default per method")
-    ap.add_argument("--noise", choices=NOISE_MODES, default="paper")
+    ap.add_argument("--noise", choices=NOISE_MODES,
+                    help="the paper's observation noise or none (default: paper, or the "
+                         "suite file's)")
     ap.add_argument("--workers", type=int,
                     help="worker processes (default 1; with --table: one per CPU core)")
     ap.add_argument("--json", help="write per-episode records and the aggregate here")
@@ -148,7 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.suite:
         if args.table or args.safety == "both":
             ap.error("--suite runs one method, alone (--safety off) or with the layer (on)")
+        if args.seed is not None or args.episodes is not None or args.split is not None:
+            ap.error("--suite takes its seeds and episodes from the suite file; drop --seed, "
+                     "--episodes and --split (--neighbours, --noise and --workers override "
+                     "the file)")
         return suite(args)
+    args.noise = args.noise or "paper"
     args.split = args.split or ("test" if args.table else "dev")
     args.seed = first_seed(args.split) if args.seed is None else args.seed
     if args.table:
