@@ -16,7 +16,7 @@ the recipe has are timed with the trainer's own ``bc_round`` / ``ppo_round``:
 Robot-steps count robots that acted (finished robots waiting for their world to restart are
 not counted). Both recipes' actors drive with the same trained weights, the actor of the
 giant_train checkpoint named by ``GIANT_BENCH_TRAIN_ACTOR`` (default
-``results/train/r2/giant/checkpoint.pt``, the shipped recipe's run; ``none``: the networks as
+``results/train/r6/giant/checkpoint.pt``, the shipped recipe's run; ``none``: the networks as
 initialised). Why: robots of an untrained actor crash within a few steps, so their worlds
 restart, and plan A* paths for every robot, far more often than in training after the warm
 start, and the cost per robot-step would be mostly restarts. The paper recipe's own run
@@ -65,7 +65,7 @@ RECIPES = {"shipped": "train.yaml", "paper": "train_paper.yaml"}
 TARGET_RATIO = 4.0   # issue 21: the shipped recipe >= 4x the paper recipe's end-to-end rate
 ROUNDS_ENV = "GIANT_BENCH_TRAIN_ROUNDS"
 ACTOR_ENV = "GIANT_BENCH_TRAIN_ACTOR"
-DEFAULT_ACTOR = Path("results/train/r2/giant/checkpoint.pt")
+DEFAULT_ACTOR = Path("results/train/r6/giant/checkpoint.pt")
 BF16_FLAGS = ("amx_bf16", "avx512_bf16")
 DTYPE_NAMES = {torch.float32: "fp32", torch.bfloat16: "bf16", torch.float16: "fp16",
                torch.float64: "fp64"}
