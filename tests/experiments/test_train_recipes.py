@@ -57,24 +57,15 @@ def test_shipped_recipe_differs_from_the_paper_only_in_declared_fields():
 
 
 def test_drl_nav_recipe_is_the_one_its_model_was_trained_with():
-    """config/train_drl_nav.yaml = the config recorded in the shipped drl_nav model card."""
+    """config/train_drl_nav.yaml = the config recorded in the shipped drl_nav model card, and
+    the card's first command trained from that file (only ``--output-dir`` may differ)."""
     card = (MODELS / "drl_nav.md").read_text()
     trained = json.loads(re.search(r"## Config\n\n```json\n(.*?)```", card, re.S).group(1))
     recipe = load_train_config(CONFIG / "train_drl_nav.yaml").to_dict()
+    assert "`giant_train --config config/train_drl_nav.yaml " in card
     for d in (trained, recipe):
-        for k in ("snapshot_every_s", "max_wall_h", "collect_threads"):
-            d.pop(k, None)
-        d["ppo"].pop("critic_scale", None)
-    # fields added since: the recipe keeps what the code did before them
-    assert recipe["ppo"].pop("anneal_lr") is False and "anneal_lr" not in trained["ppo"]
-    assert recipe["env"].pop("neighbours") == "range" and "neighbours" not in trained["env"]
-    assert recipe["reward"].pop("static") == 0.0 and "static" not in trained["reward"]
-    recipe["reward"].pop("static_margin")
-    assert recipe["env"].pop("curriculum") == "uniform" and "curriculum" not in trained["env"]
-    recipe["env"].pop("curriculum_floor")
-    recipe["env"].pop("curriculum_horizon")
-    trained["env"]["scenarios"] = list(trained["env"]["scenarios"])
-    recipe["env"]["scenarios"] = list(recipe["env"]["scenarios"])
+        d.pop("output_dir")
+        d["env"]["scenarios"] = list(d["env"]["scenarios"])
     assert recipe == trained
 
 
