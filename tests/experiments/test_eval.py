@@ -203,6 +203,68 @@ def test_bootstrap_interval_is_over_episodes_and_seeded():
     assert bootstrap_intervals([e[:1] for e in eps])["success_rate_ci95"] == [lo, hi]
 
 
+def test_paired_difference_pairs_episodes_by_seed():
+    """The same seed is the same layout for both methods: when one method loses exactly one
+    robot more than the other in every episode, however hard the episode, the difference
+    is exactly that, with no spread, while each method's own interval is wide."""
+    from giant_experiments.evaluation.metrics import bootstrap_intervals, paired_difference
+
+    robots = 15
+    rng = np.random.default_rng(3)
+    base, worse = {}, {}
+    for s in range(10000, 10040):
+        ok = int(rng.integers(1, robots + 1))               # episodes of every difficulty
+        base[s] = ([RobotRecord(SUCCESS, 20.0, 8.0, 0.5)] * ok
+                   + [RobotRecord(STUCK, 120.0, 8.0, 0.0)] * (robots - ok))
+        worse[s] = [RobotRecord(COLLISION, 120.0, 8.0, 0.3)] + base[s][1:]
+    d, ci, n = paired_difference(worse, base)
+    assert n == 40 and d == pytest.approx(-1 / robots)
+    assert ci == pytest.approx([-1 / robots, -1 / robots])
+    dc, cic, _ = paired_difference(worse, base, "collision_rate")
+    assert dc == pytest.approx(1 / robots) and cic == pytest.approx([1 / robots, 1 / robots])
+    # unpaired, the two success intervals overlap: they alone could not tell the methods apart
+    lo_b, hi_b = bootstrap_intervals(list(base.values()))["success_rate_ci95"]
+    lo_w, hi_w = bootstrap_intervals(list(worse.values()))["success_rate_ci95"]
+    assert lo_b < hi_w
+    # a method against itself: 0, and only the common seeds count
+    assert paired_difference(base, base)[:2] == (0.0, [0.0, 0.0])
+    assert paired_difference({10000: base[10000]}, base)[2] == 1
+    assert paired_difference({1: base[10000]}, base)[2] == 0
+    with pytest.raises(ValueError, match="collision_rate"):
+        paired_difference(base, base, "extra_time_s")
+
+
+def test_table_reports_the_ablation_differences(tmp_path):
+    """table.md, table_vs_paper.md and ablation.json carry each ablated variant's rate
+    minus the full model's, on the same seeds, with its interval."""
+    from giant_experiments.evaluation.runner import cell_row
+    from giant_experiments.evaluation.table import write_comparison
+
+    def episode(seed: int, collided: int) -> dict:
+        recs = ([RobotRecord(COLLISION, 120.0, 8.0, 0.3)] * collided
+                + [RobotRecord(SUCCESS, 20.0, 8.0, 0.5)] * (15 - collided))
+        return {"seed": seed, "records": [r.to_dict() for r in recs]}
+
+    rows = []
+    for method, collided in (("giant", 0), ("giant-no-gp", 3), ("giant-no-gnn", 0)):
+        eps = [episode(10000 + k, collided * (k % 2)) for k in range(6)]
+        rows.append(cell_row(method, "doorway_eval", 15, "truth", "paper", 10000, eps))
+    md = write_table(tmp_path, rows).read_text()
+    vs = write_comparison(tmp_path, rows).read_text()
+    ab = json.loads((tmp_path / "ablation.json").read_text())
+    no_gp = ab["differences"]["giant-no-gp"]
+    assert no_gp["versus"] == "giant" and no_gp["episodes"] == 6
+    assert no_gp["success_rate"] == pytest.approx(-9 / 90)          # 3 of 15 in 3 of 6 episodes
+    assert no_gp["collision_rate"] == pytest.approx(9 / 90)
+    lo, hi = no_gp["success_rate_ci95"]
+    assert lo < -9 / 90 < hi <= 0.0
+    assert ab["differences"]["giant-no-gnn"]["success_rate_ci95"] == [0.0, 0.0]
+    assert "giant" not in ab["differences"]
+    for text in (md, vs):
+        assert "success vs giant (points)" in text and "paired bootstrap" in text
+        assert "| giant-no-gp | 6 |" in text and "-10.0 [" in text
+
+
 def test_seed_splits():
     from giant_experiments.evaluation.splits import (
         DEV_FIRST_SEED,
@@ -366,10 +428,15 @@ def test_table_runner_writes_outputs_and_resumes(tmp_path, tiny_table):
     assert (tmp_path / "circle_eval.gif").read_bytes()[:3] == b"GIF"
     # seeded: every cell's aggregate is what its episodes give
     assert [x["seed"] for x in rows[1]["episode_records"]] == [0, 1]
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["episodes_run"] == len(ran) and run["cells_reused"] == 0 and run["complete"]
+    assert run["workers"] == 1 and run["wall_s"] > 0 and run["provenance"]["cpu_model"]
     # restarted with the same arguments: nothing to run, same rows
     ran.clear()
     again, _ = _run_tiny(runner, tmp_path)
     assert ran == [] and again == rows
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["episodes_run"] == 0 and run["cells_reused"] == len(again) == 4
     # fewer episodes: served by the stored cells, nothing runs
     fewer, _ = _run_tiny(runner, tmp_path, episodes=1, ablation_episodes=1)
     assert ran == [] and [r["episodes"] for r in fewer] == [1] * 4

@@ -128,3 +128,39 @@ def bootstrap_intervals(episodes: list[list[RobotRecord]], resamples: int = BOOT
               "avg_speed_mps": tot[:, 6] / n}
     q = [(1 - level) / 2, (1 + level) / 2]
     return {k + tag: [float(x) for x in np.quantile(values[k], q)] for k in METRIC_KEYS}
+
+
+RATE_OUTCOMES = {"success_rate": SUCCESS, "collision_rate": COLLISION, "stuck_rate": STUCK}
+
+
+def paired_difference(a: dict[int, list[RobotRecord]], b: dict[int, list[RobotRecord]],
+                      metric: str = "success_rate", resamples: int = BOOTSTRAP_RESAMPLES,
+                      seed: int = BOOTSTRAP_SEED, level: float = CI_LEVEL
+                      ) -> tuple[float, list[float], int]:
+    """Rate of ``a`` minus rate of ``b`` (``metric`` one of ``RATE_OUTCOMES``) with a paired
+    percentile bootstrap interval over the episodes both ran, keyed by seed.
+
+    Why paired: an episode's seed fixes its layout, starts and goals, and some are harder
+    for every method (a door that jams whoever drives), so comparing two methods on the
+    same seeds removes that shared variance. Each resample draws seeds with replacement and
+    pools the robots of the drawn episodes of each method, as ``aggregate`` does. Returns
+    (difference, [low, high], number of common seeds); NaNs when there is none in common.
+    """
+    if metric not in RATE_OUTCOMES:
+        raise ValueError(f"paired_difference: metric {metric!r} is not one of "
+                         f"{sorted(RATE_OUTCOMES)}")
+    seeds = sorted(set(a) & set(b))
+    if not seeds:
+        return float("nan"), [float("nan")] * 2, 0
+    want = RATE_OUTCOMES[metric]
+    # per common seed: robots and hits of a, robots and hits of b
+    sums = np.array([[len(a[s]), sum(r.outcome == want for r in a[s]),
+                      len(b[s]), sum(r.outcome == want for r in b[s])] for s in seeds],
+                    dtype=float)
+    tot = sums.sum(axis=0)
+    point = tot[1] / tot[0] - tot[3] / tot[2]
+    idx = np.random.default_rng(seed).integers(0, len(seeds), size=(resamples, len(seeds)))
+    t = sums[idx].sum(axis=1)
+    diff = t[:, 1] / t[:, 0] - t[:, 3] / t[:, 2]
+    q = np.quantile(diff, [(1 - level) / 2, (1 + level) / 2])
+    return float(point), [float(q[0]), float(q[1])], len(seeds)

@@ -404,6 +404,7 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
             "tables written from the stored cells only")
         return ordered, problems + [f"{k}: incomplete" for k in sorted(todo)]
     by_key = {c.key: c for c in cells}
+    reused = len(rows)
     t0 = time.perf_counter()
     say(f"{len(rows)} cells already done; running {len(jobs)} episodes on {workers} worker(s)")
     with tqdm(total=len(jobs), desc="table", disable=not progress, dynamic_ncols=True,
@@ -432,8 +433,14 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
     problems += [f"{k}: incomplete" for k in partial]
     ordered = publish()
     bar_charts(out, ordered)
-    say(f"table of {len(rows)} cells; {len(jobs)} episodes run in "
-        f"{time.perf_counter() - t0:.0f} s -> {out / 'table.md'}")
+    wall_s = time.perf_counter() - t0
+    # how long this run took, and on what: the table's time target is checked on this file
+    write_json(out / "run.json", {"cells": len(cells), "cells_reused": reused,
+                                  "episodes_run": len(jobs), "workers": workers,
+                                  "wall_s": round(wall_s, 1), "complete": not partial,
+                                  "provenance": stamp()})
+    say(f"table of {len(rows)} cells; {len(jobs)} episodes run in {wall_s:.0f} s "
+        f"-> {out / 'table.md'}")
     return ordered, problems
 
 

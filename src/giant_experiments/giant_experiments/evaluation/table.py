@@ -17,7 +17,13 @@ from giant_local_nav.variants import DRL_NAV, GIANT
 
 from giant_common.config import config_dir, load_yaml
 from giant_experiments.baselines import GA3C_CADRL, NH_ORCA
-from giant_experiments.evaluation.metrics import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, METRIC_KEYS
+from giant_experiments.evaluation.metrics import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    METRIC_KEYS,
+    RobotRecord,
+    paired_difference,
+)
 
 SCENARIO_TITLES = {"circle_eval": "Circle (r 7.5 m)", "doorway_eval": "Doorway",
                    "corridor_eval": "Narrow corridor", "random_eval": "Random (8 obst.)"}
@@ -179,6 +185,56 @@ def _about(rows: list[dict]) -> str:
             f"resamples, seed {BOOTSTRAP_SEED}; robots of one episode are not independent).")
 
 
+DIFFERENCE_KEYS = ("success_rate", "collision_rate")
+"""The rates whose ablation difference to the full model is reported with its interval."""
+
+
+def _episodes_by_seed(row: dict) -> dict[int, list[RobotRecord]]:
+    return {int(e["seed"]): [RobotRecord(**d) for d in e["records"]]
+            for e in row.get("episode_records") or []}
+
+
+def ablation_differences(rows: list[dict]) -> dict[str, dict]:
+    """Per ablated variant: its success and collision rates minus the full model's in the
+    ablation cell, on the seeds both ran, with a paired bootstrap 95 % interval
+    (``paired_difference``). An interval that excludes 0 says the difference is real at
+    that level; one that contains 0 says these episodes cannot tell the two apart."""
+    ab = paper()["ablation"]
+    by = _by_cell(rows)
+    base = by.get((GIANT.method, False, ab["scenario"], ab["agents"]))
+    out: dict[str, dict] = {}
+    if base is None:
+        return out
+    for m in ab["methods"]:
+        r = by.get((m, False, ab["scenario"], ab["agents"]))
+        if m == GIANT.method or r is None:
+            continue
+        entry: dict = {"versus": GIANT.method}
+        for k in DIFFERENCE_KEYS:
+            d, ci, n = paired_difference(_episodes_by_seed(r), _episodes_by_seed(base), k)
+            entry |= {k: d, k + "_ci95": ci, "episodes": n}
+        out[m] = entry
+    return out
+
+
+def _difference(d: dict | None, k: str) -> str:
+    """``-4.8 [-8.1, -1.6]`` percentage points; ``-`` for the full model itself."""
+    if not d:
+        return "-"
+    lo, hi = d[k + "_ci95"]
+    return f"{100 * d[k]:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+
+
+def _ablation_note(diffs: dict[str, dict]) -> list[str]:
+    if not diffs:
+        return []
+    n = sorted({d["episodes"] for d in diffs.values()})
+    return ["", "Difference to giant: the variant's rate minus giant's, in percentage points, "
+            f"on the same {'/'.join(map(str, n))} seeds, with a paired bootstrap 95 % "
+            "interval over episodes; an interval that excludes 0 is a real difference at "
+            "that level (`ablation.json`)."]
+
+
 def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = None) -> Path:
     """``table.md`` (paper layout, one section per block, the paper's GIANT numbers beside
     the methods alone) and ``table.json`` (a list of rows, each with ``safety``)."""
@@ -210,17 +266,26 @@ def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = No
     lines += [f"## Ablation ({SCENARIO_TITLES[ab['scenario']]}, {ab['agents']} robots, the "
               "methods alone)", "",
               "| method | episodes | success % | stuck % / collision % | extra time (s) "
-              "| avg speed (m/s) |", "|---|---|---|---|---|---|"]
+              "| avg speed (m/s) | success vs giant (points) | collision vs giant (points) |",
+              "|---|---|---|---|---|---|---|---|"]
+    diffs = ablation_differences(rows)
     for m in ab["methods"]:
         r = by.get((m, False, ab["scenario"], ab["agents"]))
         lines.append(f"| {m} | {r['episodes'] if r else '-'} | "
-                     + " | ".join(fn(r) for _, fn in METRICS) + " |")
+                     + " | ".join(fn(r) for _, fn in METRICS) + " | "
+                     + " | ".join(_difference(diffs.get(m), k) for k in DIFFERENCE_KEYS) + " |")
     for m, numbers in ab.get("paper", {}).items():
         lines.append(f"| paper {m} | 250 | " + " | ".join(_paper_value(numbers, metric)
-                                                          for metric, _ in METRICS) + " |")
+                                                          for metric, _ in METRICS) + " | | |")
+    lines += _ablation_note(diffs)
     lines += _skipped_lines(skipped)
     write_text(out / "table.md", "\n".join(lines) + "\n")
     write_json(out / "table.json", [{k: r.get(k) for k in ROW_KEYS} for r in rows])
+    ab_rows = [by[m, False, ab["scenario"], ab["agents"]] for m in ab["methods"]
+               if (m, False, ab["scenario"], ab["agents"]) in by]
+    write_json(out / "ablation.json", {
+        "scenario": ab["scenario"], "agents": ab["agents"], "differences": diffs,
+        "provenance": [stamp for r in ab_rows for stamp in r.get("provenance") or []]})
     return out / "table.md"
 
 
@@ -258,14 +323,18 @@ def write_comparison(out: Path, rows: list[dict], skipped: dict[str, str] | None
     ab = p["ablation"]
     lines += [f"## Ablation ({SCENARIO_TITLES[ab['scenario']]}, {ab['agents']} robots, the "
               "methods alone; comparable with the paper's 250 trials)", "",
-              "| method | episodes | " + " | ".join(metric for metric, _ in METRICS) + " |",
-              "|---|---|" + "---|" * len(METRICS)]
+              "| method | episodes | " + " | ".join(metric for metric, _ in METRICS)
+              + " | success vs giant (points) | collision vs giant (points) |",
+              "|---|---|" + "---|" * (len(METRICS) + 2)]
+    diffs = ablation_differences(rows)
     for m in ab["methods"]:
         r = by.get((m, False, ab["scenario"], ab["agents"]))
         numbers = ab.get("paper", {}).get(m)
         lines.append(f"| {m} | {r['episodes'] if r else '-'} | " + " | ".join(
             f"**{fn(r)}** (" + (_paper_value(numbers, metric) if numbers else "-") + ")"
-            for metric, fn in METRICS) + " |")
+            for metric, fn in METRICS) + " | "
+            + " | ".join(_difference(diffs.get(m), k) for k in DIFFERENCE_KEYS) + " |")
+    lines += _ablation_note(diffs)
     lines += _skipped_lines(skipped)
     write_text(out / "table_vs_paper.md", "\n".join(lines) + "\n")
     return out / "table_vs_paper.md"
