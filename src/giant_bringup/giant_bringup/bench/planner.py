@@ -6,14 +6,21 @@ prepared once (inflation and search graph, as planner_node caches them per map),
 start/goal pairs drawn uniformly from the free cells are planned, and each call of
 ``GlobalPlanner.plan`` (snapping, A*, straightening, resampling) is timed. The target at
 300 x 300 is median <= 2 ms and p95 <= 5 ms.
+
+At 300 x 300 the same pairs are also planned with ``inflation.cost_weight = 0`` (plain
+shortest paths, ``*_300_plain``): the cost that keeps paths in the middle of passages makes
+cells cost more than their length, so A*'s straight-line heuristic, still admissible, is
+looser and the search expands more cells. The pair shows what that choice costs in time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
 from giant_planner.grid import OccupancyMap
+from giant_planner.params import PlannerParams, load_params
 from giant_planner.planner import GlobalPlanner
 from giant_sim.occupancy import occupancy_grid
 from giant_sim.scenarios import load_scenario
@@ -23,12 +30,14 @@ SEED = 0
 GRIDS = ((0.05, "300"), (0.015, "1000"))   # resolution (m) -> key suffix (cells per side)
 
 
-def bench_grid(geometry, resolution: float, pairs: int = PAIRS, seed: int = SEED) -> dict:
-    """Time ``pairs`` random plans on ``geometry`` rasterised at ``resolution``."""
+def bench_grid(geometry, resolution: float, pairs: int = PAIRS, seed: int = SEED,
+               params: PlannerParams | None = None) -> dict:
+    """Time ``pairs`` random plans on ``geometry`` rasterised at ``resolution`` (the planner's
+    configured parameters unless ``params``)."""
     gm = occupancy_grid(geometry, resolution=resolution)
     H, W = gm.data.shape
     occ = OccupancyMap.from_flat(gm.data.ravel(), W, H, resolution, *gm.origin)
-    planner = GlobalPlanner()
+    planner = GlobalPlanner(params)
     t0 = time.perf_counter()
     planner.set_map(occ)
     prep = time.perf_counter() - t0
@@ -64,6 +73,11 @@ def run() -> dict:
         for name in ("median_ms", "p95_ms", "max_ms", "map_prep_ms", "failures", "mean_path_m"):
             out[f"{name}_{key}"] = round(r[name], 3) if isinstance(r[name], float) else r[name]
         out[f"cells_{key}"] = r["cells"]
+    plain = bench_grid(scenario.geometry, GRIDS[0][0],
+                       params=dataclasses.replace(load_params(), cost_weight=0.0))
+    for name in ("median_ms", "p95_ms", "mean_path_m"):
+        out[f"{name}_{GRIDS[0][1]}_plain"] = round(plain[name], 3)
+    out["cost_weight"] = load_params().cost_weight
     out["target_met"] = out["median_ms_300"] <= 2.0 and out["p95_ms_300"] <= 5.0
     return {"planner": out}
 
