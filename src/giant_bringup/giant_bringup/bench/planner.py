@@ -73,11 +73,12 @@ def run() -> dict:
         for name in ("median_ms", "p95_ms", "max_ms", "map_prep_ms", "failures", "mean_path_m"):
             out[f"{name}_{key}"] = round(r[name], 3) if isinstance(r[name], float) else r[name]
         out[f"cells_{key}"] = r["cells"]
+    params = load_params()
     plain = bench_grid(scenario.geometry, GRIDS[0][0],
-                       params=dataclasses.replace(load_params(), cost_weight=0.0))
+                       params=dataclasses.replace(params, cost_weight=0.0))
     for name in ("median_ms", "p95_ms", "mean_path_m"):
         out[f"{name}_{GRIDS[0][1]}_plain"] = round(plain[name], 3)
-    out["cost_weight"] = load_params().cost_weight
+    out["cost_weight"] = params.cost_weight
     out["target_met"] = out["median_ms_300"] <= 2.0 and out["p95_ms_300"] <= 5.0
     return {"planner": out}
 

@@ -52,6 +52,7 @@ from giant_experiments.evaluation.metrics import (
 from giant_experiments.evaluation.splits import TEST_FIRST_SEED, split_of
 from giant_experiments.evaluation.table import (
     Cell,
+    ablation_differences,
     bar_charts,
     cell_episodes,
     cell_path,
@@ -391,8 +392,9 @@ def run_table(out: Path, methods: list[str], neighbours_for: dict[str, str],
 
     def publish() -> list[dict]:
         ordered = sorted(rows, key=lambda r: order.get(Cell.of(r).key, len(order)))
-        write_table(out, ordered, skipped)
-        write_comparison(out, ordered, skipped)
+        diffs = ablation_differences(ordered)     # once for both writers: it bootstraps
+        write_table(out, ordered, skipped, diffs)
+        write_comparison(out, ordered, skipped, diffs)
         return ordered
 
     problems = [f"{m}: {why}" for m, why in skipped.items()]

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from giant_common.atomic import write_figure, write_json, write_text
+from giant_common.provenance import distinct
 from giant_local_nav.variants import DRL_NAV, GIANT
 
 from giant_common.config import config_dir, load_yaml
@@ -235,9 +236,11 @@ def _ablation_note(diffs: dict[str, dict]) -> list[str]:
             "that level (`ablation.json`)."]
 
 
-def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = None) -> Path:
+def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = None,
+                diffs: dict[str, dict] | None = None) -> Path:
     """``table.md`` (paper layout, one section per block, the paper's GIANT numbers beside
-    the methods alone) and ``table.json`` (a list of rows, each with ``safety``)."""
+    the methods alone), ``table.json`` (a list of rows, each with ``safety``) and
+    ``ablation.json``; ``diffs``: ``ablation_differences(rows)`` if the caller has it."""
     p = paper()
     cols = [(s, a) for s, counts in p["grid"].items() for a in counts]
     by = _by_cell(rows)
@@ -268,7 +271,7 @@ def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = No
               "| method | episodes | success % | stuck % / collision % | extra time (s) "
               "| avg speed (m/s) | success vs giant (points) | collision vs giant (points) |",
               "|---|---|---|---|---|---|---|---|"]
-    diffs = ablation_differences(rows)
+    diffs = ablation_differences(rows) if diffs is None else diffs
     for m in ab["methods"]:
         r = by.get((m, False, ab["scenario"], ab["agents"]))
         lines.append(f"| {m} | {r['episodes'] if r else '-'} | "
@@ -285,12 +288,12 @@ def write_table(out: Path, rows: list[dict], skipped: dict[str, str] | None = No
                if (m, False, ab["scenario"], ab["agents"]) in by]
     write_json(out / "ablation.json", {
         "scenario": ab["scenario"], "agents": ab["agents"], "differences": diffs,
-        "provenance": [stamp for r in ab_rows for stamp in r.get("provenance") or []]})
+        "provenance": distinct(stamp for r in ab_rows for stamp in r.get("provenance") or [])})
     return out / "table.md"
 
 
-def write_comparison(out: Path, rows: list[dict], skipped: dict[str, str] | None = None
-                     ) -> Path:
+def write_comparison(out: Path, rows: list[dict], skipped: dict[str, str] | None = None,
+                     diffs: dict[str, dict] | None = None) -> Path:
     """``table_vs_paper.md``: README-ready, one table per metric and block; in the block of
     the methods alone every cell is "ours [interval] (paper)", the only rows comparable with
     the paper; the safety-layer block has no paper figures (the paper has no such layer);
@@ -326,7 +329,7 @@ def write_comparison(out: Path, rows: list[dict], skipped: dict[str, str] | None
               "| method | episodes | " + " | ".join(metric for metric, _ in METRICS)
               + " | success vs giant (points) | collision vs giant (points) |",
               "|---|---|" + "---|" * (len(METRICS) + 2)]
-    diffs = ablation_differences(rows)
+    diffs = ablation_differences(rows) if diffs is None else diffs
     for m in ab["methods"]:
         r = by.get((m, False, ab["scenario"], ab["agents"]))
         numbers = ab.get("paper", {}).get(m)
