@@ -19,3 +19,5 @@ giant_topic:
     truncate_length: 128       # echo: longer arrays and strings are cut (ros2 topic echo's default)
     hz_window: 10000           # hz: intervals kept for the statistics
     hz_print_period_s: 1.0     # hz: seconds between printed lines
+    teardown_timeout_s: 10.0   # after the answer: a DDS teardown that stalls longer ends the
+                               # process (exit 1, the stall's stack on stderr), never a hang

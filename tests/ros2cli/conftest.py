@@ -6,9 +6,10 @@ saying so, when they are absent. Once per session the tools are installed with t
 ``install.sh`` into a temporary directory and the workspace is built there with ``colcon
 build --symlink-install`` (so ``ros2 run`` and ``ros2 launch giant_bringup ...`` run the
 current sources, never a stale ``install/``); the environment is what ``install/setup.bash``
-and the tools' ``env.sh`` give, with this session's ROS_DOMAIN_ID and loopback-only
-discovery (tests/conftest.py). The ros2 daemon that the first ``ros2`` command starts is
-stopped at the end.
+and the tools' ``env.sh`` give, with loopback-only discovery (tests/conftest.py) and a
+ROS_DOMAIN_ID claimed for these tests alone: the ros2 daemon that the first ``ros2`` command
+starts lives for the rest of the session (it is stopped at the end), and in a domain of its
+own it never sees, nor takes discovery slots from, the other modules' processes.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from giant_common.domain import claim_domain, release_domain
 from ros2env import REPO, Ros2
 
 CANDIDATES = (REPO.parent / "shared" / "ros2-tools", Path("/work/shared/ros2-tools"))
@@ -64,7 +66,8 @@ def ros2(tmp_path_factory) -> Iterator[Ros2]:
     out = subprocess.run(["bash", "-c", script], env=base, capture_output=True, check=True,
                          cwd=REPO, timeout=60).stdout.decode()
     env = dict(item.split("=", 1) for item in out.split("\0") if "=" in item)
-    env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
+    domain = claim_domain(exclude={int(os.environ["ROS_DOMAIN_ID"])})
+    env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_LOG_DIR"] = str(tmp / "ros_log")
     env["PYTHONUNBUFFERED"] = "1"
@@ -73,3 +76,4 @@ def ros2(tmp_path_factory) -> Iterator[Ros2]:
         yield r2
     finally:
         r2.run("ros2", "daemon", "stop", timeout=60)
+        release_domain(domain)

@@ -59,6 +59,17 @@ def subscribers(ros2, topic: str) -> int:
     return int(m.group(1)) if m else -1
 
 
+def diagnostics(ros2, launched, topic: str) -> str:
+    """What the graph and the launch log say, for a failure that DDS discovery could explain:
+    the topic's endpoints with their QoS, the nodes, and the log's last lines (did the
+    episode run, did robots arrive)."""
+    info = ros2.run("ros2", "topic", "info", "-v", topic)
+    nodes = ros2.run("ros2", "node", "list")
+    return (f"ros2 topic info -v {topic}:\n{info.stdout}{info.stderr}\n"
+            f"ros2 node list:\n{nodes.stdout}{nodes.stderr}\n"
+            f"launch log (last 4000 characters):\n{launched.text()[-4000:]}")
+
+
 def test_launch_starts_the_whole_stack(ros2, launched):
     expected = {"/sim_node"} | {f"/robot_{i}/{n}" for i in range(3)
                                 for n in ("planner_node", "tracker_node", "local_nav_node")}
@@ -106,7 +117,13 @@ def test_start_service_then_echo_once_and_robots_arrive(ros2, launched, tmp_path
         r = ros2.run("ros2", "service", "call", "/sim_node/start", "std_srvs/srv/Trigger")
         assert r.returncode == 0, r.stderr
         assert "success=True" in r.stdout and "started with 3 robots" in r.stdout, r.stdout
-        out = {t: p.communicate(timeout=EPISODE_S) for t, p in echoes.items()}
+        out = {}
+        for t, p in echoes.items():
+            try:
+                out[t] = p.communicate(timeout=EPISODE_S)
+            except subprocess.TimeoutExpired:
+                pytest.fail(f"no {t} within {EPISODE_S} s of the start\n"
+                            + diagnostics(ros2, launched, t), pytrace=False)
     finally:
         for p in echoes.values():
             if p.poll() is None:

@@ -20,13 +20,14 @@ START_S = 90.0
 
 
 class ClockProbe:
-    """Sim seconds per wall second on /clock, measured in this process."""
+    """Sim seconds per wall second on /clock, measured in this process (on the ros2 tools'
+    domain, not the session's)."""
 
-    def __init__(self) -> None:
+    def __init__(self, domain_id: int) -> None:
         from rclpy.executors import SingleThreadedExecutor
 
         self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(context=self.ctx, domain_id=domain_id)
         self.node = rclpy.create_node("clock_probe", context=self.ctx)
         self.samples: list[tuple[float, float]] = []
         self.node.create_subscription(Clock, "/clock", self._on_clock, 10)
@@ -90,7 +91,7 @@ def test_ros2_run_each_node_and_start_the_sim(ros2, tmp_path):
 def test_param_set_takes_effect(ros2, tmp_path):
     with ros2.start("ros2", "run", "giant_sim", "sim_node", "--ros-args", "-p", "agents:=1",
                     "-p", "clock_mode:=realtime", log=tmp_path / "sim.log") as sim:
-        probe = ClockProbe()
+        probe = ClockProbe(int(ros2.env["ROS_DOMAIN_ID"]))
         try:
             assert wait_for(lambda: (probe.spin(0.2), bool(probe.samples))[1], START_S, sim), (
                 (tmp_path / "sim.log").read_text())

@@ -123,6 +123,34 @@ def test_polygon_obstacle_contacts_lidar_and_grid():
     assert gm.data[inside[0], inside[1]] == OCCUPIED
 
 
+def test_polygon_fill_equals_the_even_odd_rule_over_every_cell():
+    """The grid tests only each polygon's bounding box; the reference tests every cell centre
+    of the grid (the even-odd rule, written out here), for concave, partly-outside and
+    grid-aligned polygons: the occupied cells must be exactly the same."""
+    from giant_sim.occupancy import OCCUPIED, occupancy_grid
+
+    def inside(px: float, py: float, poly: np.ndarray) -> bool:
+        hit = False
+        for (x1, y1), (x2, y2) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+            if (y1 > py) != (y2 > py) and px < x1 + (py - y1) * (x2 - x1) / (y2 - y1):
+                hit = not hit
+        return hit
+
+    polys = [np.array([[0.2, 0.2], [1.6, 0.3], [0.9, 0.9], [1.5, 1.7], [0.1, 1.4]]),  # concave
+             np.array([[2.5, -0.4], [3.4, 0.5], [2.6, 1.1]]),             # beyond two bounds
+             np.array([[1.0, 2.0], [2.0, 2.0], [2.0, 2.5], [1.0, 2.5]]),   # on cell edges
+             np.array([[5.0, 5.0], [6.0, 5.0], [6.0, 6.0]])]               # wholly outside
+    g = StaticGeometry(bounds=(0.0, 0.0, 3.0, 3.0))
+    for p in polys:
+        g.polygons.append(p)              # filled only: no edge segments to mark cells
+    gm = occupancy_grid(g, 0.1)
+    H, W = gm.shape
+    want = np.array([[any(inside((c + 0.5) * 0.1, (r + 0.5) * 0.1, p) for p in polys)
+                      for c in range(W)] for r in range(H)])
+    assert want.sum() > 100
+    np.testing.assert_array_equal(gm.data == OCCUPIED, want)
+
+
 def test_active_only_observation_traces_only_active_robots_and_changes_nothing_else():
     """``observe(active_only=True)``: a frozen robot's scan has no return, and everything else
     (the active robots' noisy scans, poses, velocities, and the noise drawn after) equals

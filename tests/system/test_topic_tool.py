@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
+import sys
 import threading
+import time
 
 import pytest
 import yaml
-from rosutil import executable, node_process
+from rosutil import CONFIG, executable, node_process
 
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import Twist  # noqa: E402
@@ -129,3 +133,36 @@ def test_rate_window_statistics():
     assert text.startswith("average rate: 7.500\n")
     assert "min: 0.100s max: 0.200s" in text and "window: 4" in text
     assert w.report() == "no new messages"       # nothing since the last line
+
+
+
+STALL = """
+import sys, time
+import rclpy
+from giant_bringup import topic_tool
+rclpy.try_shutdown = lambda: time.sleep(600)    # a DDS teardown that never returns
+sys.exit(topic_tool.main(["list", "--spin-time", "0.5"]))
+"""
+
+
+def test_a_stalled_teardown_ends_the_process_after_the_answer(tmp_path):
+    """The answer is delivered and the process ends ``teardown_timeout_s`` after it, with
+    status 1 and the stalled stack on stderr, however long the DDS teardown would take."""
+    config = tmp_path / "config"
+    shutil.copytree(CONFIG, config)
+    record = config / "record.yaml"
+    text = record.read_text()
+    assert "teardown_timeout_s: 10.0" in text
+    record.write_text(text.replace("teardown_timeout_s: 10.0", "teardown_timeout_s: 1.0"))
+    pub = Publisher("/stall_probe", 0.1, 0.0)
+    try:
+        start = time.monotonic()
+        r = subprocess.run([sys.executable, "-c", STALL], capture_output=True, text=True,
+                           env={**os.environ, "GIANT_CONFIG_DIR": str(config)}, timeout=120)
+        took = time.monotonic() - start
+    finally:
+        pub.close()
+    assert r.returncode == 1, (r.returncode, r.stdout, r.stderr)
+    assert "/stall_probe" in r.stdout.split(), r.stdout       # the answer came out first
+    assert "Timeout (0:00:01)!" in r.stderr and "in _teardown" in r.stderr, r.stderr
+    assert took < 60, took                                    # not the 600 s of the stall

@@ -52,6 +52,7 @@ class TopicToolParams:
     truncate_length: int
     hz_window: int
     hz_print_period_s: float
+    teardown_timeout_s: float
 
 
 def _block(node: str, cls: type):

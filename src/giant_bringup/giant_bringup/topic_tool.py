@@ -7,12 +7,15 @@ full ROS install where ``ros2 topic echo /robot_0/cmd_vel`` works the same. The 
 QoS follows the publishers (best effort for a sensor-data scan, transient local for /map).
 ``list`` and ``info`` first listen to discovery until the graph has settled (see
 :func:`_listen`, config/record.yaml), so that they answer as ``ros2 topic`` does with its
-daemon; ``echo`` and ``hz`` wait for the topic to appear.
+daemon; ``echo`` and ``hz`` wait for the topic to appear. Once the answer is out, a DDS
+teardown that stalls cannot hold the terminal (see :func:`_teardown`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import faulthandler
 import math
 import sys
 import time
@@ -33,6 +36,9 @@ class ToolError(RuntimeError):
     """A failure to report to the user (exit status 1)."""
 
 
+_created: list = []     # (node, executor) of this invocation, destroyed by _teardown
+
+
 def _node(name: str):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -41,7 +47,31 @@ def _node(name: str):
     node = rclpy.create_node(name, start_parameter_services=False)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    _created.append((node, executor))
     return node, executor
+
+
+def _teardown(timeout_s: float) -> None:
+    """Flush the answer, then destroy the node and the DDS participant under a watchdog.
+
+    A Fast DDS participant's deletion can stall (seen once on a loaded CI host: ``list`` had
+    printed its answer and then did not exit for over a minute), and nothing the tool still
+    has to do needs DDS. So once the output is flushed, faulthandler's watchdog -- a C
+    thread that needs no GIL, which a stalled native call may hold -- is armed for the rest
+    of the process's life, interpreter exit included: after ``timeout_s`` it prints every
+    thread's stack to stderr and exits with status 1.
+    """
+    import rclpy
+
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(BrokenPipeError, ValueError):  # closed: nothing to deliver
+            stream.flush()
+    faulthandler.dump_traceback_later(timeout_s, exit=True)
+    while _created:
+        node, executor = _created.pop()
+        executor.shutdown(timeout_sec=0)
+        node.destroy_node()
+    rclpy.try_shutdown()
 
 
 def _listen(node, executor, p: TopicToolParams, seconds: float | None = None) -> None:
@@ -235,12 +265,13 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    import rclpy
     from rclpy.executors import ExternalShutdownException
 
     verbs = {"list": cmd_list, "info": cmd_info, "echo": cmd_echo, "hz": cmd_hz}
+    params = None
     try:
-        return verbs[args.verb](args, topic_tool_params())
+        params = topic_tool_params()
+        return verbs[args.verb](args, params)
     except (ToolError, MessageTypeError, ValueError) as e:
         print(f"giant_topic {args.verb}: {e}", file=sys.stderr)
         return 1
@@ -249,7 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:                 # `giant_topic echo ... | head`
         return 0
     finally:
-        rclpy.try_shutdown()
+        if params is not None:          # else no node was made: nothing to tear down
+            _teardown(params.teardown_timeout_s)
 
 
 if __name__ == "__main__":

@@ -78,10 +78,16 @@ def occupancy_grid(geom: StaticGeometry, resolution: float = 0.05, margin: float
         hit = dx * dx + dy * dy < r * r
         occ[rows[hit], cols[hit]] = True
     for poly in geom.polygons:
-        rows, cols = np.mgrid[0:H, 0:W]
+        # Only the cells of the polygon's bounding box can have their centre inside it (the
+        # even-odd count of a point outside the box is even), so only those are tested.
+        (r0, c0), (r1, c1) = gm.world_to_cell(np.array([poly.min(axis=0), poly.max(axis=0)]))
+        r0, c0, r1, c1 = max(r0, 0), max(c0, 0), min(r1, H - 1), min(c1, W - 1)
+        if r0 > r1 or c0 > c1:
+            continue
+        rows, cols = np.mgrid[r0:r1 + 1, c0:c1 + 1]
         centres = np.column_stack([xmin + (cols.ravel() + 0.5) * resolution,
                                    ymin + (rows.ravel() + 0.5) * resolution])
-        occ |= points_in_polygon(centres, poly).reshape(H, W)
+        occ[r0:r1 + 1, c0:c1 + 1] |= points_in_polygon(centres, poly).reshape(rows.shape)
     gm.data[occ] = OCCUPIED
     return gm
 
