@@ -1,7 +1,8 @@
 """``giant_demo``: run a scenario headless and write a picture, a GIF and the outcome.
 
-Until the full ROS stack is brought up by the bringup runner, the demo drives the robots
-with the built-in goal-seeking controller (giant_sim.controllers), in-process.
+The simulator alone, with no ROS and no model: the robots are driven in-process by the
+built-in goal-seeking controller (giant_sim.controllers), so that giant_sim can be tried and
+its layouts looked at by itself. ``make demo`` runs the whole stack over DDS instead.
 """
 
 from __future__ import annotations
