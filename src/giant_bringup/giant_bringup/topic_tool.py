@@ -54,12 +54,11 @@ def _node(name: str):
 def _teardown(timeout_s: float) -> None:
     """Flush the answer, then destroy the node and the DDS participant under a watchdog.
 
-    A Fast DDS participant's deletion can stall (seen once on a loaded CI host: ``list`` had
-    printed its answer and then did not exit for over a minute), and nothing the tool still
-    has to do needs DDS. So once the output is flushed, faulthandler's watchdog -- a C
-    thread that needs no GIL, which a stalled native call may hold -- is armed for the rest
-    of the process's life, interpreter exit included: after ``timeout_s`` it prints every
-    thread's stack to stderr and exits with status 1.
+    A Fast DDS participant's deletion can stall on a loaded host, long after the answer was
+    printed, and nothing the tool still has to do needs DDS. So once the output is flushed,
+    faulthandler's watchdog -- a C thread that needs no GIL, which a stalled native call
+    may hold -- is armed for the rest of the process's life, interpreter exit included:
+    after ``timeout_s`` it prints every thread's stack to stderr and exits with status 1.
     """
     import rclpy
 
